@@ -1,0 +1,5 @@
+import sys
+
+from tetherkite.cli import main
+
+sys.exit(main())
