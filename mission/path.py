@@ -1,0 +1,72 @@
+"""The rover's path and its reference velocity (paper Eq. 20).
+
+A path gives the rover's desired position p_i^d(t) and velocity ṗ_i^d(t) in the paper's world
+frame W (ENU, metres), with t counted from the moment the mission takes control. The reference
+velocity the mission sends to the rover is Eq. 20,
+
+    ṗ_ir = ρ (p_i^d − p_i) + ṗ_i^d,
+
+with ρ = k_g^p per axis (the paper's simulation: 0.4; wind case [1, 0.1]), limited to the rover's
+top speed so a far goal does not ask a TurtleBot for 3 m/s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mission.config import PathConfig
+
+
+@dataclass(frozen=True)
+class PathPoint:
+    """Desired position and velocity of the rover at one time, W frame (x, y)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+
+
+def desired(cfg: PathConfig, t: float) -> PathPoint:
+    """p_i^d(t) and ṗ_i^d(t) for the configured path kind, t >= 0 from path start."""
+    t = max(0.0, t)
+    start = np.asarray(cfg.start, dtype=float)
+    if cfg.kind == "goal":
+        return PathPoint(np.asarray(cfg.goal, dtype=float), np.zeros(2))
+    if cfg.kind == "line":
+        # Straight line from start to goal at cfg.speed, then hold the goal (experiment Case 1).
+        goal = np.asarray(cfg.goal, dtype=float)
+        span = goal - start
+        length = float(np.hypot(*span))
+        if length == 0.0:
+            return PathPoint(goal, np.zeros(2))
+        s = min(cfg.speed * t, length)
+        direction = span / length
+        vel = direction * cfg.speed if s < length else np.zeros(2)
+        return PathPoint(start + direction * s, vel)
+    # circle (experiment Case 2): starts at `start`, centred at `center`, counter-clockwise
+    center = np.asarray(cfg.center, dtype=float)
+    r0 = start - center
+    radius = float(np.hypot(*r0))
+    phase0 = math.atan2(r0[1], r0[0])
+    omega = cfg.speed / radius if radius > 0 else 0.0
+    turned = omega * t
+    if cfg.laps is not None:
+        turned = min(turned, 2.0 * math.pi * cfg.laps)
+        if turned >= 2.0 * math.pi * cfg.laps:
+            omega = 0.0
+    phase = phase0 + turned
+    pos = center + radius * np.array([math.cos(phase), math.sin(phase)])
+    vel = radius * omega * np.array([-math.sin(phase), math.cos(phase)])
+    return PathPoint(pos, vel)
+
+
+def reference_velocity(cfg: PathConfig, point: PathPoint, rover_pos: np.ndarray) -> np.ndarray:
+    """Eq. 20: ṗ_ir = k_g^p (p_i^d − p_i) + ṗ_i^d, clipped to cfg.max_speed (m/s)."""
+    rho = np.asarray(cfg.k_g_p, dtype=float)
+    ref = rho * (point.pos - np.asarray(rover_pos[:2], dtype=float)) + point.vel
+    speed = float(np.hypot(*ref))
+    if speed > cfg.max_speed:
+        ref = ref * (cfg.max_speed / speed)
+    return ref

@@ -1,0 +1,164 @@
+"""What the ground side knows of one vehicle, built from its MAVLink telemetry only.
+
+Every timed message is checked against the last one of its kind: older or equal timestamps
+(duplicated or reordered datagrams) are dropped and counted, so a stale sample never overwrites
+a fresh one. A jump back in time by more than `restart_jump` seconds means the vehicle restarted:
+the state is cleared and the jump accepted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# PX4 custom_mode: main mode in bits 16-23, sub mode in bits 24-31.
+PX4_MAIN_MODES = {
+    1: "MANUAL",
+    2: "ALTCTL",
+    3: "POSCTL",
+    4: "AUTO",
+    5: "ACRO",
+    6: "OFFBOARD",
+    7: "STABILIZED",
+    8: "RATTITUDE",
+}
+PX4_AUTO_SUB_MODES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND"}
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+
+
+def px4_mode_name(custom_mode: int) -> str:
+    main = (custom_mode >> 16) & 0xFF
+    sub = (custom_mode >> 24) & 0xFF
+    name = PX4_MAIN_MODES.get(main, f"MODE{main}")
+    if main == 4:
+        name += "." + PX4_AUTO_SUB_MODES.get(sub, str(sub))
+    return name
+
+
+@dataclass
+class LoadCellSample:
+    """One raw DEBUG_VECT "TETHER" sample: sim/vehicle time (s) and force on the rover, NED (N)."""
+
+    t: float
+    force_ned: np.ndarray
+
+
+@dataclass
+class VehicleState:
+    sysid: int | None = None
+    restart_jump: float = 1.0
+    # heartbeat
+    base_mode: int = 0
+    custom_mode: int = 0
+    heartbeats: int = 0
+    # attitude, NED/FRD as MAVLink has it
+    attitude_t: float = -math.inf
+    roll: float = math.nan
+    pitch: float = math.nan
+    yaw: float = math.nan
+    rollspeed: float = math.nan
+    pitchspeed: float = math.nan
+    yawspeed: float = math.nan
+    # local position, NED
+    position_t: float = -math.inf
+    pos_ned: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    vel_ned: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    # load cell samples not yet consumed by the estimator
+    loadcell_t: float = -math.inf
+    pending_samples: list[LoadCellSample] = field(default_factory=list)
+    last_sample: LoadCellSample | None = None
+    # lockstep tick marker (SYSTEM_TIME.time_boot_ms), and latest time seen
+    marker_ms: int | None = None
+    time_s: float = 0.0
+    params: dict[str, float] = field(default_factory=dict)
+    acks: dict[int, int] = field(default_factory=dict)
+    statustext: list[str] = field(default_factory=list)
+    stale_dropped: int = 0
+    restarts: int = 0
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def mode(self) -> str:
+        return px4_mode_name(self.custom_mode)
+
+    @property
+    def main_mode(self) -> int:
+        return (self.custom_mode >> 16) & 0xFF
+
+    def _fresh(self, last: float, now: float) -> bool:
+        """True if `now` is newer than `last`; detects a vehicle restart (big jump back)."""
+        if now > last:
+            return True
+        if last - now > self.restart_jump:
+            self._restart()
+            return True
+        self.stale_dropped += 1
+        return False
+
+    def _restart(self) -> None:
+        self.restarts += 1
+        self.attitude_t = self.position_t = self.loadcell_t = -math.inf
+        self.pending_samples.clear()
+        self.marker_ms = None
+        self.time_s = 0.0
+
+    def handle(self, msg) -> None:
+        """Fold one message of this vehicle into the state."""
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            self.base_mode = msg.base_mode
+            self.custom_mode = msg.custom_mode
+            self.heartbeats += 1
+        elif kind == "ATTITUDE":
+            t = msg.time_boot_ms / 1e3
+            if self._fresh(self.attitude_t, t):
+                self.attitude_t = t
+                self.roll, self.pitch, self.yaw = msg.roll, msg.pitch, msg.yaw
+                self.rollspeed, self.pitchspeed = msg.rollspeed, msg.pitchspeed
+                self.yawspeed = msg.yawspeed
+                self.time_s = max(self.time_s, t)
+        elif kind == "LOCAL_POSITION_NED":
+            t = msg.time_boot_ms / 1e3
+            if self._fresh(self.position_t, t):
+                self.position_t = t
+                self.pos_ned = np.array([msg.x, msg.y, msg.z], dtype=float)
+                self.vel_ned = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+                self.time_s = max(self.time_s, t)
+        elif kind == "DEBUG_VECT":
+            if msg.name.rstrip("\x00") != "TETHER":
+                return
+            t = msg.time_usec / 1e6
+            force = np.array([msg.x, msg.y, msg.z], dtype=float)
+            if not np.all(np.isfinite(force)):
+                self.stale_dropped += 1
+                return
+            if self._fresh(self.loadcell_t, t):
+                self.loadcell_t = t
+                sample = LoadCellSample(t, force)
+                self.pending_samples.append(sample)
+                self.last_sample = sample
+        elif kind == "SYSTEM_TIME":
+            t = msg.time_boot_ms / 1e3
+            if self.marker_ms is not None and msg.time_boot_ms <= self.marker_ms:
+                if self.marker_ms / 1e3 - t > self.restart_jump:
+                    self._restart()
+                else:
+                    self.stale_dropped += 1
+                    return
+            self.marker_ms = msg.time_boot_ms
+            self.time_s = max(self.time_s, t)
+        elif kind == "PARAM_VALUE":
+            self.params[msg.param_id.rstrip("\x00")] = float(msg.param_value)
+        elif kind == "COMMAND_ACK":
+            self.acks[msg.command] = msg.result
+        elif kind == "STATUSTEXT":
+            self.statustext.append(msg.text.rstrip("\x00"))
+
+    def take_samples(self) -> list[LoadCellSample]:
+        out, self.pending_samples = self.pending_samples, []
+        return out
