@@ -43,6 +43,7 @@ def test_bad_values_name_the_option():
 def test_command_line_proxy_relays_with_the_asked_loss_and_reports_counters():
     listen, client_port = _free_port(), _free_port()
     client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    client.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 * 1024 * 1024)  # read after sending
     client.bind((LOOP, client_port))
     client.settimeout(0.5)
     cmd = [sys.executable, "-m", "tetherkite", "proxy", "--listen", f"{LOOP}:{listen}",
