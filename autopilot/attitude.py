@@ -1,0 +1,48 @@
+"""The drone's attitude loop of the paper's §5.3: PD on roll, pitch and yaw (Eq. 30-32).
+
+Angles are the paper's (phi, theta, psi) in W/FLU (Eq. 3, Z-X-Y); under the paper's small-angle
+assumption the angle rates are the body rates (p, q, r) in FLU, which is what we feed back, as
+the paper does (text after Eq. 10). The output is a rotor-speed deviation per axis [rad/s],
+turned into rotor speeds by :mod:`autopilot.mixer`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.frames import wrap_pi
+
+
+@dataclass(frozen=True)
+class AttitudeTarget:
+    """Desired attitude in the paper's angles and desired angle rates (rad, rad/s)."""
+
+    phi: float = 0.0
+    theta: float = 0.0
+    psi: float = 0.0
+    phi_rate: float = 0.0
+    theta_rate: float = 0.0
+    psi_rate: float = 0.0
+
+
+def pd_rotor_deviation(
+    target: AttitudeTarget,
+    eta: tuple[float, float, float],
+    eta_rate: np.ndarray,
+    k_p: tuple[float, float, float],
+    k_d: tuple[float, float, float],
+) -> np.ndarray:
+    """[d_omega_phi, d_omega_theta, d_omega_psi] of Eq. 30-32.
+
+    d_omega^phi = k^p_phi (phi^d - phi) + k^d_phi (phi_dot^d - phi_dot)   (30)
+    d_omega^theta, d_omega^psi likewise (31, 32). The yaw error is wrapped to (-pi, pi] so that a
+    target across the +-pi seam turns the short way.
+    """
+    phi, theta, psi = eta
+    err = np.array([target.phi - phi, target.theta - theta, wrap_pi(target.psi - psi)])
+    err_rate = np.array([target.phi_rate, target.theta_rate, target.psi_rate]) - np.asarray(
+        eta_rate, dtype=float
+    )
+    return np.asarray(k_p, dtype=float) * err + np.asarray(k_d, dtype=float) * err_rate

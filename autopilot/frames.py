@@ -1,0 +1,173 @@
+"""Conversions between the sim's frames and MAVLink's: the only place the vehicle side does it.
+
+Sim world W is ENU (x east, y north, z up), bodies are FLU (x forward, y left, z up).
+MAVLink uses LOCAL_NED (x north, y east, z down) and body FRD. docs/interfaces.md fixes:
+
+- vectors (position, velocity, force): ``(x, y, z)_ned = (y, x, -z)_enu``;
+- attitude: paper angles (phi, theta, psi) of Eq. 3, Z-X-Y sequence in W/FLU, map to
+  ``roll_frd = phi``, ``pitch_frd = -theta``, ``yaw_ned = pi/2 - psi``.
+
+Rotations are exact: R_ned_frd = P R_enu_flu Q with P the ENU->NED axis swap and
+Q = diag(1, -1, -1) the FRD->FLU flip. Written out, R_ned_frd = Rz(pi/2 - psi) Rx(phi) Ry(-theta),
+so the mapping above is exact for the Z-X-Y angles. ATTITUDE reports the Z-Y-X (aerospace) Euler
+angles of the same quaternion, as PX4 does; the two sequences agree to first order.
+
+Quaternions here are numpy arrays; pybullet order is (x, y, z, w), MAVLink order is (w, x, y, z).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# ENU <-> NED is a symmetric permutation with a sign: its own inverse.
+P_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+Q_FRD_FLU = np.diag([1.0, -1.0, -1.0])
+
+
+def enu_to_ned(v) -> np.ndarray:
+    """Position, velocity or force vector: (x, y, z)_ned = (y, x, -z)_enu."""
+    v = np.asarray(v, dtype=float)
+    return np.array([v[1], v[0], -v[2]])
+
+
+def ned_to_enu(v) -> np.ndarray:
+    """Inverse of :func:`enu_to_ned` (the map is its own inverse)."""
+    return enu_to_ned(v)
+
+
+def flu_to_frd(v) -> np.ndarray:
+    """Body vector (e.g. angular rate) FLU -> FRD: (x, -y, -z)."""
+    v = np.asarray(v, dtype=float)
+    return np.array([v[0], -v[1], -v[2]])
+
+
+frd_to_flu = flu_to_frd
+
+
+def wrap_pi(a: float) -> float:
+    """Wrap an angle to (-pi, pi]."""
+    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    if w <= 0.0:
+        w += 2.0 * math.pi
+    return w - math.pi
+
+
+def quat_xyzw_to_matrix(q) -> np.ndarray:
+    """Rotation matrix of a unit quaternion in pybullet order (x, y, z, w)."""
+    x, y, z, w = (float(c) for c in q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat_wxyz(r: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method, w >= 0)."""
+    t = np.trace(r)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2
+        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
+    elif r[1, 1] > r[2, 2]:
+        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2
+        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
+    else:
+        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2
+        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    if q[0] < 0:
+        q = -q
+    return q / np.linalg.norm(q)
+
+
+def quat_wxyz_to_matrix(q) -> np.ndarray:
+    """Rotation matrix of a unit quaternion in MAVLink order (w, x, y, z)."""
+    w, x, y, z = (float(c) for c in q)
+    return quat_xyzw_to_matrix((x, y, z, w))
+
+
+def r_enu_flu_to_ned_frd(r_enu_flu: np.ndarray) -> np.ndarray:
+    """R_ned_frd = P R_enu_flu Q (rotates body FRD vectors into LOCAL_NED)."""
+    return P_ENU_NED @ r_enu_flu @ Q_FRD_FLU
+
+
+def r_ned_frd_to_enu_flu(r_ned_frd: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`r_enu_flu_to_ned_frd` (P and Q are their own inverses)."""
+    return P_ENU_NED @ r_ned_frd @ Q_FRD_FLU
+
+
+def paper_euler_from_matrix(r: np.ndarray) -> tuple[float, float, float]:
+    """(phi, theta, psi) of R = Rz(psi) Rx(phi) Ry(theta), the paper's Z-X-Y sequence (Eq. 3).
+
+    From Eq. 3: R[2,1] = s(phi), R[2,0] = -c(phi) s(theta), R[2,2] = c(phi) c(theta),
+    R[0,1] = -c(phi) s(psi), R[1,1] = c(phi) c(psi).
+    """
+    phi = math.asin(max(-1.0, min(1.0, float(r[2, 1]))))
+    theta = math.atan2(-float(r[2, 0]), float(r[2, 2]))
+    psi = math.atan2(-float(r[0, 1]), float(r[1, 1]))
+    return phi, theta, psi
+
+
+def matrix_from_paper_euler(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R_B^W of Eq. 3: Rz(psi) Rx(phi) Ry(theta)."""
+    cph, sph = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cps, sps = math.cos(psi), math.sin(psi)
+    return np.array(
+        [
+            [cps * cth - sph * sps * sth, -cph * sps, cps * sth + sph * sps * cth],
+            [cth * sps + cps * sph * sth, cph * cps, sps * sth - cps * cth * sph],
+            [-cph * sth, sph, cph * cth],
+        ]
+    )
+
+
+def zyx_euler_from_matrix(r: np.ndarray) -> tuple[float, float, float]:
+    """Aerospace (roll, pitch, yaw) of R = Rz(yaw) Ry(pitch) Rx(roll), as MAVLink ATTITUDE."""
+    roll = math.atan2(float(r[2, 1]), float(r[2, 2]))
+    pitch = math.asin(max(-1.0, min(1.0, -float(r[2, 0]))))
+    yaw = math.atan2(float(r[1, 0]), float(r[0, 0]))
+    return roll, pitch, yaw
+
+
+def paper_to_frd_angles(phi: float, theta: float, psi: float) -> tuple[float, float, float]:
+    """Contract mapping: roll_frd = phi, pitch_frd = -theta, yaw_ned = pi/2 - psi (wrapped)."""
+    return phi, -theta, wrap_pi(math.pi / 2 - psi)
+
+
+def frd_to_paper_angles(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
+    """Inverse of :func:`paper_to_frd_angles`."""
+    return roll, -pitch, wrap_pi(math.pi / 2 - yaw)
+
+
+def sim_quat_to_mavlink(q_xyzw) -> np.ndarray:
+    """Sim body orientation (FLU in ENU, pybullet x,y,z,w) -> MAVLink quaternion (w,x,y,z)
+    rotating LOCAL_NED into body FRD (i.e. the FRD -> NED rotation, PX4's q)."""
+    return matrix_to_quat_wxyz(r_enu_flu_to_ned_frd(quat_xyzw_to_matrix(q_xyzw)))
+
+
+def mavlink_quat_to_sim_matrix(q_wxyz) -> np.ndarray:
+    """MAVLink attitude quaternion (w,x,y,z, NED <- FRD) -> R_enu_flu of the sim."""
+    return r_ned_frd_to_enu_flu(quat_wxyz_to_matrix(q_wxyz))
+
+
+def sim_attitude_frd(q_xyzw) -> tuple[float, float, float]:
+    """MAVLink ATTITUDE (roll, pitch, yaw), Z-Y-X angles of the FRD attitude in NED."""
+    return zyx_euler_from_matrix(r_enu_flu_to_ned_frd(quat_xyzw_to_matrix(q_xyzw)))
+
+
+def sim_paper_euler(q_xyzw) -> tuple[float, float, float]:
+    """The paper's (phi, theta, psi) of a sim body orientation."""
+    return paper_euler_from_matrix(quat_xyzw_to_matrix(q_xyzw))
+
+
+def world_rate_to_body_flu(q_xyzw, omega_world) -> np.ndarray:
+    """Angular velocity in W -> body FLU axes (R^T omega)."""
+    return quat_xyzw_to_matrix(q_xyzw).T @ np.asarray(omega_world, dtype=float)

@@ -1,0 +1,69 @@
+"""The rover's ground controllers (pure functions, world frame W = ENU, SI).
+
+Two laws give a reference velocity v_ref in the plane:
+
+- ``tracker`` (the rover's own): go to a goal with a speed proportional to the distance, or
+  follow a commanded velocity, or both (goal + feed-forward), capped at ``max_speed``;
+- ``paper``: Eq. 20, p_dot_ir = rho (p_i^d - p_i) + p_dot_i^d, with the per-axis gains
+  rho = k_g^p and the feed-forward weighted by k_g^d (paper §6.1: k_g^p = [0.4, 0.4],
+  k_g^d = [1, 1]); not capped, as in the paper.
+
+A differential drive then follows v_ref: heading error e = angle(v_ref) - yaw, forward speed
+|v_ref| cos(e) (never backwards, so it turns on the spot first), yaw rate k_h e, and the
+wheel speeds (v -+ w b / 2) / r.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.frames import wrap_pi
+
+
+def tracker_velocity(pos, goal, velocity, k_p: float, max_speed: float, radius: float):
+    """Reference velocity of the rover's own tracker (W)."""
+    v = np.zeros(2)
+    if goal is not None:
+        err = np.asarray(goal, float) - np.asarray(pos[:2], float)
+        dist = float(np.linalg.norm(err))
+        if dist > radius:
+            v += err * k_p
+    if velocity is not None:
+        v += np.asarray(velocity, float)
+    speed = float(np.linalg.norm(v))
+    if speed > max_speed:
+        v *= max_speed / speed
+    return v
+
+
+def paper_velocity(pos, goal, velocity, k_g_p, k_g_d):
+    """Eq. 20: p_dot_ir = k_g^p (p^d - p) + k_g^d p_dot^d, per axis of W."""
+    v = np.zeros(2)
+    if goal is not None:
+        v += np.asarray(k_g_p, float) * (np.asarray(goal, float) - np.asarray(pos[:2], float))
+    if velocity is not None:
+        v += np.asarray(k_g_d, float) * np.asarray(velocity, float)
+    return v
+
+
+def unicycle_command(v_ref, yaw: float, k_heading: float, deadband: float = 1e-3):
+    """(forward speed, yaw rate) for a differential drive to follow v_ref."""
+    speed = float(np.linalg.norm(v_ref))
+    if speed < deadband:
+        return 0.0, 0.0
+    e = wrap_pi(math.atan2(v_ref[1], v_ref[0]) - yaw)
+    return speed * max(0.0, math.cos(e)), k_heading * e
+
+
+def wheel_speeds(v: float, w: float, wheel_radius: float, track: float, max_wheel_speed: float):
+    """(left, right) wheel speeds [rad/s] for forward speed v and yaw rate w, scaled together
+    so the larger one stays within ``max_wheel_speed`` (keeps the curvature)."""
+    left = (v - w * track / 2.0) / wheel_radius
+    right = (v + w * track / 2.0) / wheel_radius
+    peak = max(abs(left), abs(right))
+    if peak > max_wheel_speed:
+        left *= max_wheel_speed / peak
+        right *= max_wheel_speed / peak
+    return left, right

@@ -1,0 +1,167 @@
+"""Frames, the PD law (Eq. 30-32), the mixer (Eq. 8, 10), setpoint checks, commander rules."""
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from autopilot import frames
+from autopilot.attitude import AttitudeTarget, pd_rotor_deviation
+from autopilot.commander import LAND, LOITER, OFFBOARD, Commander, Mode, Result
+from autopilot.mixer import MIXER, hover_speed, max_thrust, mix
+from autopilot.params import AutopilotParams
+from autopilot.rover_control import paper_velocity, unicycle_command, wheel_speeds
+from autopilot.setpoints import InvalidSetpoint, parse_attitude_target
+
+
+def test_enu_ned_vectors():
+    assert np.allclose(frames.enu_to_ned([1.0, 2.0, 3.0]), [2.0, 1.0, -3.0])
+    assert np.allclose(frames.ned_to_enu(frames.enu_to_ned([4, -5, 6])), [4, -5, 6])
+
+
+@pytest.mark.parametrize(
+    "phi,theta,psi", [(0.0, 0.1005, 0.0), (0.1, -0.2, 0.7), (-0.3, 0.25, -2.9)]
+)
+def test_paper_angles_map_exactly_to_frd(phi, theta, psi):
+    r = frames.matrix_from_paper_euler(phi, theta, psi)
+    assert np.allclose(frames.paper_euler_from_matrix(r), (phi, theta, psi))
+    # exact: R_ned_frd = Rz(pi/2 - psi) Rx(phi) Ry(-theta), the contract's mapping
+    r_ned = frames.r_enu_flu_to_ned_frd(r)
+    roll, pitch, yaw = frames.paper_to_frd_angles(phi, theta, psi)
+    expect = frames.matrix_from_paper_euler(roll, pitch, yaw)  # same Z-X-Y sequence
+    assert np.allclose(r_ned, expect)
+
+
+def test_positive_paper_pitch_is_nose_down():
+    # Eq. 3 with phi = psi = 0: third column [sin theta, 0, cos theta], thrust towards +X_B
+    r = frames.matrix_from_paper_euler(0.0, 0.1005, 0.0)
+    assert np.allclose(r[:, 2], [math.sin(0.1005), 0.0, math.cos(0.1005)])
+    q = frames.matrix_to_quat_wxyz(r)
+    q_xyzw = (q[1], q[2], q[3], q[0])
+    roll, pitch, yaw = frames.sim_attitude_frd(q_xyzw)
+    assert pitch == pytest.approx(-0.1005, abs=1e-9)
+    assert roll == pytest.approx(0.0, abs=1e-9)
+    assert yaw == pytest.approx(math.pi / 2, abs=1e-9)  # body x = east: heading 90 deg
+
+
+def test_mavlink_quat_roundtrip():
+    r = frames.matrix_from_paper_euler(0.05, -0.2, 1.0)
+    q_xyzw = np.roll(frames.matrix_to_quat_wxyz(r), -1)
+    q_mav = frames.sim_quat_to_mavlink(q_xyzw)
+    assert np.allclose(frames.mavlink_quat_to_sim_matrix(q_mav), r)
+
+
+def test_pd_law_eq30_32():
+    tgt = AttitudeTarget(phi=0.1, theta=0.2, psi=0.3, psi_rate=0.5)
+    dev = pd_rotor_deviation(tgt, (0.0, 0.0, 0.0), np.array([1.0, 0.0, 0.0]), (100,) * 3, (20,) * 3)
+    assert np.allclose(dev, [100 * 0.1 - 20 * 1.0, 100 * 0.2, 100 * 0.3 + 20 * 0.5])
+    # the yaw error goes the short way across the seam
+    d = pd_rotor_deviation(AttitudeTarget(psi=3.1), (0, 0, -3.1), np.zeros(3), (1, 1, 1), (0, 0, 0))
+    assert d[2] == pytest.approx(6.2 - 2 * math.pi, abs=1e-12)  # -0.083: down through -pi
+
+
+def test_hover_speed_eq8_paper_numbers():
+    f_eq = math.hypot(4 * math.cos(1.22), 4 * math.sin(1.22) + 9.81)
+    assert f_eq == pytest.approx(13.64, abs=0.01)
+    assert hover_speed(f_eq, 2.2e-4) == pytest.approx(124.5, abs=0.2)
+    assert max_thrust(2.2e-4, 200.0) == pytest.approx(4 * 2.2e-4 * 200**2)
+
+
+def test_mixer_moments_have_eq10_signs():
+    k_f, arm, w_h = 2.2e-4, 0.12, 124.5
+    # Eq. 10 moments as a map of the four rotor forces (yaw: drag ~ thrust, same signs)
+    a = np.array([[0, arm, 0, -arm], [-arm, 0, arm, 0], [1, -1, 1, -1]], dtype=float)
+    jac = a @ (2 * k_f * w_h * MIXER)  # d moments / d deviation, linearised at w_h
+    assert np.allclose(jac, np.diag(np.diag(jac)))
+    assert np.all(np.diag(jac) > 0)
+    assert np.allclose(MIXER.sum(axis=0), 0.0)  # deviations leave the collective (1st order)
+    for axis in range(3):
+        dev = np.zeros(3)
+        dev[axis] = 5.0
+        f = k_f * mix(w_h, dev, 1000.0) ** 2
+        assert (a @ f)[axis] > 0
+    w = mix(10.0, [0, 0, 50.0], 30.0)
+    assert np.all(w >= 0) and np.all(w <= 30.0)
+
+
+def _att(**kw):
+    base = dict(
+        time_boot_ms=0,
+        target_system=1,
+        target_component=1,
+        type_mask=7,
+        q=[1.0, 0.0, 0.0, 0.0],
+        body_roll_rate=0.0,
+        body_pitch_rate=0.0,
+        body_yaw_rate=0.0,
+        thrust=0.5,
+    )
+    base.update(kw)
+    return mavlink2.MAVLink_set_attitude_target_message(**base)
+
+
+@pytest.mark.parametrize(
+    "kw,field",
+    [
+        (dict(q=[float("nan"), 0, 0, 0]), "q"),
+        (dict(q=[0.5, 0.0, 0.0, 0.0]), "q"),
+        (dict(thrust=-0.1), "thrust"),
+        (dict(thrust=1.2), "thrust"),
+        (dict(thrust=float("nan")), "thrust"),
+        (dict(type_mask=7 | 8), "type_mask"),
+        (dict(type_mask=3, body_yaw_rate=float("inf")), "body_yaw_rate"),
+    ],
+)
+def test_invalid_attitude_setpoints_name_the_field(kw, field):
+    with pytest.raises(InvalidSetpoint) as e:
+        parse_attitude_target(_att(**kw))
+    assert e.value.field == field
+    assert "expected" in str(e.value)
+
+
+def test_ignored_fields_may_be_nan():
+    sp = parse_attitude_target(
+        _att(type_mask=7 | 64, thrust=float("nan"), body_yaw_rate=float("nan"))
+    )
+    assert sp.thrust is None and sp.body_rates == (None, None, None)
+    sp = parse_attitude_target(_att(type_mask=3, body_yaw_rate=0.3))
+    assert sp.body_rates[2] == 0.3
+
+
+def test_offboard_needs_a_stream_then_failsafe_after_loss():
+    p = AutopilotParams()
+    c = Commander(p)
+    assert c.request_mode(0.0, OFFBOARD)[0] == Result.TEMPORARILY_REJECTED
+    for k in range(60):  # 3 Hz for 1.0 s exactly is not "more than 1 s"
+        c.on_setpoint(k / 3.0)
+        if k / 3.0 <= 1.0:
+            assert c.request_mode(k / 3.0, OFFBOARD)[0] != Result.ACCEPTED
+    assert c.request_mode(59 / 3.0 + 0.3, OFFBOARD)[0] == Result.ACCEPTED
+    c2 = Commander(p)
+    for k in range(12):
+        c2.on_setpoint(k * 0.1)
+    assert c2.request_mode(1.15, OFFBOARD)[0] == Result.ACCEPTED
+    assert c2.mode.custom_mode == 0x00060000
+    assert c2.request_arm(1.15, True)[0] == Result.ACCEPTED
+    assert c2.update(1.1 + 0.99) == [] and c2.mode == OFFBOARD
+    assert c2.update(1.1 + 1.01) and c2.mode == LAND and c2.failsafe
+    assert LAND.custom_mode == (4 << 16) | (6 << 24)
+    assert LOITER.custom_mode == (4 << 16) | (3 << 24)
+    assert c2.request_mode(3.0, Mode(1))[0] == Result.UNSUPPORTED
+
+
+def test_slow_stream_is_not_a_stream():
+    c = Commander(AutopilotParams())
+    for k in range(10):
+        c.on_setpoint(k * 0.6)  # 1.67 Hz < 2 Hz
+    assert c.request_mode(5.5, OFFBOARD)[0] == Result.TEMPORARILY_REJECTED
+
+
+def test_rover_law_eq20_and_drive():
+    v = paper_velocity([0, 0, 0], (-5.0, 5.0), (0.1, 0.0), (0.4, 0.4), (1.0, 1.0))
+    assert np.allclose(v, [0.4 * -5 + 0.1, 0.4 * 5])
+    fwd, rate = unicycle_command(np.array([0.0, 1.0]), 0.0, 2.0)  # goal to the left: turn CCW
+    assert fwd == pytest.approx(0.0, abs=1e-12) and rate > 0
+    left, right = wheel_speeds(0.5, 1.0, 0.033, 0.16, 6.0)
+    assert right > left and max(abs(left), abs(right)) <= 6.0 + 1e-12
