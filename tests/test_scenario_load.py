@@ -100,7 +100,7 @@ def test_paper_wind_holds_the_papers_wind_and_gains():
     assert tuple(m.path.k_g_p) == (1.0, 0.1)
     assert m.controller.kind == "adaptive"
     (event,) = s.world_params().wind
-    assert event.kind == "step"
+    assert event.kind == "constant"
     assert tuple(event.force)[:2] == (6.0, 1.0)
 
 
@@ -112,7 +112,7 @@ def test_drone_starts_at_its_equilibrium_on_a_slightly_taut_tether(name):
     c = s.mission_config().controller
     rover = w.rover_start
     drone = w.drone_start
-    top, below = sc._attachment_heights()
+    top, below = sc._attachment_heights(w.drone.variant)
     dx, dy, dz = drone[0] - rover[0], drone[1] - rover[1], drone[2] - below - top
     reach = math.sqrt(dx * dx + dy * dy + dz * dz)
     stretch = reach - w.tether.length

@@ -17,6 +17,7 @@ no pybullet by contract).
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import math
 import tomllib
 from dataclasses import dataclass
@@ -265,6 +266,9 @@ def load_scenario(path: str | Path | None) -> Scenario:
         _mission_dict(top, world),
         _mission_loc,
     )
+    if "start" not in top.drone and "drone_start" in _world_fields():
+        start = _equilibrium_drone_start(world, mission.controller)
+        world = world.model_copy(update={"drone_start": start})
     return Scenario(
         file=file, raw=raw, _file=top, _world=world, autopilot=autopilot, _mission=mission
     )
@@ -304,35 +308,49 @@ def _world_dict(top: _File) -> dict[str, Any]:
         data["rover_start"] = rover_start
     if drone_start is not None:
         data["drone_start"] = drone_start
-    elif "drone_start" in _world_fields():
-        data["drone_start"] = _equilibrium_drone_start(top, rover_start)
     return data
 
 
-def _equilibrium_drone_start(top: _File, rover_start: Any) -> list[float]:
+def _equilibrium_drone_start(world: Any, controller: Any) -> tuple[float, float, float]:
     """The drone's equilibrium position (Eq. 4-6) relative to the rover, so a run does not begin
     with a fall: the tether stretched to carry T_eq (l + T_eq / K) at the angle alpha_eq, the
     drone ahead of the rover along +X_W (its thrust tilts towards +X_B at theta_eq > 0, so the
     tether pulls it back towards the rover)."""
-    tether = _import("sim.params", "TetherParams").model_validate(top.tether)
-    t_eq = float(top.controller.get("T_eq", 4.0))
-    alpha = float(top.controller.get("alpha_eq", math.radians(70.0)))
-    reach = tether.length + t_eq / tether.stiffness
-    x0, y0 = (float(rover_start[0]), float(rover_start[1])) if rover_start else (0.0, 0.0)
-    rover_top, drone_below = _attachment_heights()
-    return [
-        x0 + reach * math.cos(alpha),
+    reach = world.tether.length + controller.T_eq / world.tether.stiffness
+    x0, y0 = float(world.rover_start[0]), float(world.rover_start[1])
+    rover_top, drone_below = _attachment_heights(str(world.drone.variant))
+    return (
+        x0 + reach * math.cos(controller.alpha_eq),
         y0,
-        rover_top + reach * math.sin(alpha) + drone_below,
-    ]
+        rover_top + reach * math.sin(controller.alpha_eq) + drone_below,
+    )
 
 
-def _attachment_heights() -> tuple[float, float]:
-    """Height of the tether's anchor on the rover above the ground, and of the drone's base
-    above its tether attachment, if ``sim.params`` publishes them (0 otherwise)."""
-    module = importlib.import_module("sim.params")
-    rover_top = float(getattr(module, "ROVER_ATTACH_HEIGHT", 0.0))
-    drone_below = float(getattr(module, "DRONE_ATTACH_DEPTH", 0.0))
+_DRONE_URDF = {"paper": "quadrotor.urdf", "crazyflie": "crazyflie.urdf"}
+
+
+def _urdf_properties(name: str) -> dict[str, str]:
+    """The ``<properties>`` attributes of a URDF in ``sim/assets`` (read as XML: no pybullet)."""
+    import xml.etree.ElementTree as ET
+
+    spec = importlib.util.find_spec("sim")
+    if spec is None or spec.origin is None:
+        return {}
+    file = Path(spec.origin).parent / "assets" / name
+    if not file.is_file():
+        return {}
+    node = ET.parse(file).getroot().find("properties")
+    return dict(node.attrib) if node is not None else {}
+
+
+def _attachment_heights(variant: str = "paper") -> tuple[float, float]:
+    """Height of the tether's anchor on the rover above the ground (the rover's base sits on its
+    wheels' axle, wheel_radius up, and the anchor is anchor_z above it), and of the drone's base
+    above its tether attachment (-tether_attach_z), from the sim's URDFs."""
+    rover = _urdf_properties("rover.urdf")
+    drone = _urdf_properties(_DRONE_URDF.get(variant, "quadrotor.urdf"))
+    rover_top = float(rover.get("wheel_radius", 0.0)) + float(rover.get("anchor_z", 0.0))
+    drone_below = -float(drone.get("tether_attach_z", 0.0))
     return rover_top, drone_below
 
 
