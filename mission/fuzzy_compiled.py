@@ -1,0 +1,310 @@
+"""A numpy evaluator compiled from the scikit-fuzzy objects of `mission.fuzzy` (issue 4, item 4).
+
+It reads the antecedents' universes and sampled MFs and each rule's antecedent and consequent
+terms, so scikit-fuzzy stays the one definition, and repeats scikit-fuzzy 0.5.0's arithmetic:
+
+1. inputs clipped to each antecedent's universe (``clip_to_bounds``);
+2. memberships by linear interpolation on the sampled MFs (``interp_membership``);
+3. rule firing = min of the two memberships (AND = fmin), times the consequent's weight;
+4. each output term cut at the max of the firings of its rules (accumulation = fmax);
+5. the output universe upsampled with the points where each term's MF crosses its cut
+   (``_interp_universe_fast``), the clipped terms combined by max on that grid;
+6. centroid of that piecewise-linear set (``skfuzzy.defuzzify.centroid``, exact trapezoids).
+
+One ``evaluate_batch`` does all of it for many inputs at once; ``evaluate`` is the single-input
+call the controllers make at each tick.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left, bisect_right
+from dataclasses import dataclass
+
+import numpy as np
+from skfuzzy import control as ctrl
+
+from mission.fuzzy import INPUT1, INPUT2, OUTPUT, FuzzyAxis
+
+
+class CompileError(ValueError):
+    """The scikit-fuzzy system has a shape this evaluator does not reproduce."""
+
+
+@dataclass(frozen=True)
+class FuzzyResult:
+    """One evaluation with everything an explanation needs."""
+
+    inputs: tuple[float, float]  # after clipping to the universes
+    mu1: np.ndarray  # memberships of input 1 in its terms, (n_terms1,)
+    mu2: np.ndarray  # (n_terms2,)
+    firing: np.ndarray  # (n_rules,) rule strengths
+    cuts: np.ndarray  # (n_out_terms,) activation of each output term
+    output: float  # crisp centroid
+
+
+class CompiledFuzzy:
+    """Mamdani evaluator equal to ``ControlSystemSimulation.compute()`` to round-off."""
+
+    def __init__(self, axis: FuzzyAxis):
+        self.name = axis.name
+        self.terms1 = list(axis.input1.terms)
+        self.terms2 = list(axis.input2.terms)
+        self.out_terms = list(axis.output.terms)
+        self.u1 = np.asarray(axis.input1.universe, dtype=float)
+        self.u2 = np.asarray(axis.input2.universe, dtype=float)
+        self.uo = np.asarray(axis.output.universe, dtype=float)
+        for label, u in ((INPUT1, self.u1), (INPUT2, self.u2), (OUTPUT, self.uo)):
+            if u.ndim != 1 or u.size < 2 or np.any(np.diff(u) <= 0):
+                raise CompileError(f"{label}: expected a strictly increasing universe")
+        self.mf1 = np.array([axis.input1[t].mf for t in self.terms1], dtype=float)
+        self.mf2 = np.array([axis.input2[t].mf for t in self.terms2], dtype=float)
+        self.mfo = np.array([axis.output[t].mf for t in self.out_terms], dtype=float)
+        self._compile_rules(axis.rules)
+        self.lo = np.array([self.u1[0], self.u2[0]])
+        self.hi = np.array([self.u1[-1], self.u2[-1]])
+        self._scalar = _ScalarPath(self)
+
+    def _compile_rules(self, rules: tuple[ctrl.Rule, ...]) -> None:
+        idx1, idx2, idxo, weight, labels = [], [], [], [], []
+        for rule in rules:
+            agg = rule.antecedent
+            if not isinstance(agg, ctrl.term.TermAggregate) or agg.kind != "and":
+                raise CompileError(f"rule {rule.label}: expected 'input1 & input2'")
+            if rule.and_func is not np.fmin:
+                raise CompileError(f"rule {rule.label}: expected AND = np.fmin")
+            by_var = {t.parent.label: t.label for t in (agg.term1, agg.term2)}
+            if set(by_var) != {INPUT1, INPUT2} or len(rule.consequent) != 1:
+                raise CompileError(f"rule {rule.label}: expected one term per input, one output")
+            (wt,) = rule.consequent
+            if wt.term.parent.label != OUTPUT:
+                raise CompileError(f"rule {rule.label}: consequent must be {OUTPUT!r}")
+            idx1.append(self.terms1.index(by_var[INPUT1]))
+            idx2.append(self.terms2.index(by_var[INPUT2]))
+            idxo.append(self.out_terms.index(wt.term.label))
+            weight.append(float(wt.weight))
+            labels.append(str(rule.label))
+        self.rule_in1 = np.array(idx1)
+        self.rule_in2 = np.array(idx2)
+        self.rule_out = np.array(idxo)
+        self.rule_weight = np.array(weight)
+        self.rule_labels = labels
+        # output terms that no rule names are skipped by scikit-fuzzy (their cut is None)
+        self.used_out = np.unique(self.rule_out)
+
+    # --- the arithmetic -----------------------------------------------------------------
+
+    @staticmethod
+    def _interp_rows(u: np.ndarray, mf: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """np.interp of every MF row at points x (any shape) -> (n_rows, *x.shape)."""
+        j = np.clip(np.searchsorted(u, x, side="right") - 1, 0, u.size - 2)
+        t = (x - u[j]) / (u[j + 1] - u[j])
+        left, right = mf[:, j], mf[:, j + 1]
+        return left + t * (right - left)
+
+    def _cuts(self, x1: np.ndarray, x2: np.ndarray):
+        mu1 = self._interp_rows(self.u1, self.mf1, x1)  # (T1, N)
+        mu2 = self._interp_rows(self.u2, self.mf2, x2)
+        firing = np.fmin(mu1[self.rule_in1], mu2[self.rule_in2]) * self.rule_weight[:, None]
+        cuts = np.zeros((len(self.out_terms), x1.size))
+        for k in self.used_out:
+            cuts[k] = firing[self.rule_out == k].max(axis=0)
+        return mu1, mu2, firing, cuts
+
+    def _crossings(self, cuts: np.ndarray) -> np.ndarray:
+        """The universe points where each used term's MF meets its cut, padded -> (N, P)."""
+        mf = self.mfo[self.used_out][:, None, :]  # (K, 1, M)
+        c = cuts[self.used_out][:, :, None]  # (K, N, 1)
+        # scikit-fuzzy uses '>' for a zero cut and '>=' otherwise
+        above = np.where(c == 0.0, mf > c, mf >= c)
+        k, n, i = np.nonzero(np.diff(above, axis=2))
+        y = c[k, n, 0]
+        m0 = self.mfo[self.used_out[k], i]
+        m1 = self.mfo[self.used_out[k], i + 1]
+        x = self.uo[i] + (y - m0) * (self.uo[i + 1] - self.uo[i]) / (m1 - m0)
+        n_inputs = cuts.shape[1]
+        counts = np.bincount(n, minlength=n_inputs)
+        width = int(counts.max()) if counts.size else 0
+        # duplicates of a universe point add zero-width intervals, which add nothing
+        pad = np.full((n_inputs, width), self.uo[0])
+        if x.size:
+            order = np.argsort(n, kind="stable")
+            n, x = n[order], x[order]
+            start = np.concatenate(([0], np.cumsum(counts)[:-1]))
+            pad[n, np.arange(n.size) - start[n]] = x
+        return pad
+
+    def _centroid(self, cuts: np.ndarray) -> np.ndarray:
+        extra = self._crossings(cuts)
+        grid = np.sort(
+            np.concatenate([np.broadcast_to(self.uo, (cuts.shape[1], self.uo.size)), extra], 1),
+            axis=1,
+        )  # (N, M + P)
+        mf = self._interp_rows(self.uo, self.mfo[self.used_out], grid)  # (K, N, G)
+        agg = np.fmin(mf, cuts[self.used_out][:, :, None]).max(axis=0)  # (N, G)
+        x1, x2 = grid[:, :-1], grid[:, 1:]
+        y1, y2 = agg[:, :-1], agg[:, 1:]
+        dx = x2 - x1
+        area = 0.5 * dx * (y1 + y2)
+        # trapezoid centroid moment, the closed form of scikit-fuzzy's per-interval cases
+        moment = dx * dx * (y2 + 0.5 * y1) / 3.0 + x1 * area
+        total = area.sum(axis=1)
+        if np.any(total <= 0.0):
+            raise ValueError(f"{self.name}: every output term has zero activation")
+        return moment.sum(axis=1) / total
+
+    def evaluate_batch(self, x1, x2) -> np.ndarray:
+        """Crisp outputs for arrays of inputs (clipped to the universes)."""
+        a = np.clip(np.asarray(x1, dtype=float).ravel(), self.lo[0], self.hi[0])
+        b = np.clip(np.asarray(x2, dtype=float).ravel(), self.lo[1], self.hi[1])
+        if a.shape != b.shape:
+            raise ValueError(f"x1, x2: expected equal lengths, got {a.size} and {b.size}")
+        _, _, _, cuts = self._cuts(a, b)
+        return self._centroid(cuts)
+
+    def _memberships(self, x1: float, x2: float) -> tuple[float, float, np.ndarray, np.ndarray]:
+        a = min(max(float(x1), self.lo[0]), self.hi[0])
+        b = min(max(float(x2), self.lo[1]), self.hi[1])
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise ValueError(f"{self.name}: inputs must be finite, got ({x1}, {x2})")
+        mu1, mu2 = self._scalar.memberships(a, b)
+        return a, b, mu1, mu2
+
+    def evaluate(self, x1: float, x2: float) -> float:
+        """Crisp output for one input pair."""
+        if not self._scalar.unimodal:
+            return float(self.evaluate_batch([x1], [x2])[0])
+        _, _, mu1, mu2 = self._memberships(x1, x2)
+        _, cuts = self._scalar.cuts(mu1, mu2)
+        return self._scalar.centroid(cuts)
+
+    def evaluate_full(self, x1: float, x2: float) -> FuzzyResult:
+        """One evaluation keeping memberships, rule firings and cuts for explanations."""
+        a, b, mu1, mu2 = self._memberships(x1, x2)
+        firing, used_cuts = self._scalar.cuts(mu1, mu2)
+        cuts = np.zeros(len(self.out_terms))
+        cuts[self.used_out] = used_cuts
+        return FuzzyResult((a, b), mu1, mu2, firing, cuts, self.evaluate(a, b))
+
+
+def compile_axis(axis: FuzzyAxis) -> CompiledFuzzy:
+    return CompiledFuzzy(axis)
+
+
+class _ScalarPath:
+    """The same arithmetic for one input pair, arranged for few numpy calls (the 50 Hz path).
+
+    The clipped output set is summed once on the sampled universe; the intervals that hold
+    crossing points are then re-summed with those points in, which is what scikit-fuzzy's
+    upsampled grid amounts to. Crossings are found by bisection on each MF's rising and falling
+    flank, which equals scikit-fuzzy's ``np.diff(mf >= cut)`` search for unimodal sampled MFs
+    (checked at compile time; other shapes use the batch path).
+    """
+
+    def __init__(self, c: CompiledFuzzy):
+        self.c = c
+        order = np.argsort(c.rule_out, kind="stable")
+        self.rule_order = order
+        self.starts = np.searchsorted(c.rule_out[order], c.used_out)
+        self.mfo = c.mfo[c.used_out]  # (K, M)
+        self.dmfo = np.diff(self.mfo, axis=1)
+        self.du = np.diff(c.uo)
+        # per-sample weights of the interval sums: area_i = du_i (y_i + y_i+1),
+        # moment_i = du_i^2 (y_i+1 + y_i / 2) / 1.5 + u_i area_i (both doubled)
+        dx, x0 = self.du, c.uo[:-1]
+        self.w_area = np.zeros(c.uo.size)
+        self.w_area[:-1] += dx
+        self.w_area[1:] += dx
+        self.w_moment = np.zeros(c.uo.size)
+        self.w_moment[:-1] += dx * dx * 0.5 / 1.5 + x0 * dx
+        self.w_moment[1:] += dx * dx / 1.5 + x0 * dx
+        self.uo_list = c.uo.tolist()
+        self.rows = self.mfo.tolist()
+        self.drows = self.dmfo.tolist()
+        self.du_list = self.du.tolist()
+        self.u1_list, self.u2_list = c.u1.tolist(), c.u2.tolist()
+        self.slope1 = np.diff(c.mf1, axis=1) / np.diff(c.u1)
+        self.slope2 = np.diff(c.mf2, axis=1) / np.diff(c.u2)
+        self.flanks = []
+        self.unimodal = True
+        for row in self.mfo:
+            p = int(np.argmax(row))
+            rising, falling = row[: p + 1], row[p:]
+            if np.any(np.diff(rising) < 0) or np.any(np.diff(falling) > 0):
+                self.unimodal = False
+            # falling flank reversed so both are non-decreasing lists for bisect
+            self.flanks.append((rising.tolist(), falling[::-1].tolist(), p, row.tolist()))
+
+    def memberships(self, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+        c = self.c
+        i = min(max(bisect_right(self.u1_list, a) - 1, 0), c.u1.size - 2)
+        j = min(max(bisect_right(self.u2_list, b) - 1, 0), c.u2.size - 2)
+        mu1 = c.mf1[:, i] + self.slope1[:, i] * (a - self.u1_list[i])
+        mu2 = c.mf2[:, j] + self.slope2[:, j] * (b - self.u2_list[j])
+        return mu1, mu2
+
+    def cuts(self, mu1: np.ndarray, mu2: np.ndarray):
+        c = self.c
+        firing = np.fmin(mu2[c.rule_in2], mu1[c.rule_in1]) * c.rule_weight
+        return firing, np.maximum.reduceat(firing[self.rule_order], self.starts)
+
+    def _crossings(self, cut: list[float]) -> list[tuple[float, int]]:
+        """(x, interval index) of every point where a term's sampled MF meets its cut."""
+        out = []
+        uo, m = self.uo_list, len(self.uo_list)
+        for y, (rising, rev_falling, p, row) in zip(cut, self.flanks, strict=True):
+            # first index with mf >= y (mf > 0 for a zero cut) on the rising flank
+            r = bisect_right(rising, y) if y == 0.0 else bisect_left(rising, y)
+            # last index with mf >= y on the falling flank = count of such points - 1
+            q = bisect_right(rev_falling, y) if y == 0.0 else bisect_left(rev_falling, y)
+            f = p + (len(rev_falling) - q) - 1
+            if r > len(rising) - 1:
+                continue  # the cut lies above the sampled peak: no crossing
+            for i in ((r - 1,) if r > 0 else ()) + ((f,) if f < m - 1 else ()):
+                x = uo[i] + (y - row[i]) * (uo[i + 1] - uo[i]) / (row[i + 1] - row[i])
+                out.append((x, i))
+        return out
+
+    def centroid(self, cut: np.ndarray) -> float:
+        c, mfo = self.c, self.mfo
+        ccol = cut[:, None]
+        agg = np.fmin(mfo, ccol).max(axis=0)
+        # twice the area and twice the moment of the trapezoids are linear in agg
+        total, moment = float(agg @ self.w_area), float(agg @ self.w_moment)
+        cuts = cut.tolist()
+        cross = self._crossings(cuts)
+        if cross:
+            uo, rows, drows, du = self.uo_list, self.rows, self.drows, self.du_list
+            by_interval: dict[int, list[tuple[float, float]]] = {}
+            for x, i in cross:
+                # the aggregated set at x, each term's MF interpolated on its samples
+                t = (x - uo[i]) / du[i]
+                v = 0.0
+                for ck, r, dr in zip(cuts, rows, drows):  # noqa: B905 (equal by construction)
+                    m = r[i] + t * dr[i]
+                    if m > ck:
+                        m = ck
+                    if m > v:
+                        v = m
+                if i in by_interval:
+                    by_interval[i].append((x, v))
+                else:
+                    by_interval[i] = [(x, v)]
+            aggl = agg.tolist()
+            for i, pts in by_interval.items():
+                xa, ya, yb = uo[i], aggl[i], aggl[i + 1]
+                d = du[i]
+                total -= d * (ya + yb)
+                moment -= d * d * (yb + 0.5 * ya) / 1.5 + xa * d * (ya + yb)
+                if len(pts) > 1:
+                    pts.sort()
+                pts.append((uo[i + 1], yb))
+                for xb, yb in pts:
+                    d = xb - xa
+                    ar = d * (ya + yb)
+                    total += ar
+                    moment += d * d * (yb + 0.5 * ya) / 1.5 + xa * ar
+                    xa, ya = xb, yb
+        if total <= 0.0:
+            raise ValueError(f"{c.name}: every output term has zero activation")
+        return moment / total
