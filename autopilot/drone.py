@@ -124,6 +124,7 @@ class DroneFirmware(MavlinkVehicle):
         sp = parse_attitude_target(msg)
         self.setpoint = sp
         self.setpoint_received_at = now
+        self.last_setpoint_ms = self.setpoint.time_boot_ms
         self.commander.on_setpoint(now)
         return True
 

@@ -90,6 +90,7 @@ class RoverFirmware(MavlinkVehicle):
         if msg.get_type() != "SET_POSITION_TARGET_LOCAL_NED":
             return False
         self.setpoint = parse_position_target(msg)
+        self.last_setpoint_ms = self.setpoint.time_boot_ms
         self.commander.on_setpoint(now)
         return True
 

@@ -72,6 +72,7 @@ class MavlinkVehicle:
         self.invalid_setpoints = 0
         self.ignored_messages = 0
         self.last_invalid: str = ""
+        self.last_setpoint_ms: int | None = None  # time_boot_ms of the last valid setpoint
         self._invalid_reported_at = -math.inf
         self.now = 0.0
 

@@ -1,0 +1,374 @@
+"""The simulator process: the physics world plus both vehicles' firmware, on one of two clocks.
+
+Real time (default): physics steps are paced to the wall clock; between steps the process waits
+in ``select`` on every link, so a setpoint is read the moment it lands and used by the next
+physics step (latency <= one step + the processing).
+
+Lockstep (docs/interfaces.md, "Lockstep protocol"): control tick k has time t_k = k / R. The sim
+steps physics until t >= t_k, sends every telemetry message due (and the load-cell samples with
+their own times), and last, from each vehicle, SYSTEM_TIME with time_boot_ms = round(1000 t_k):
+the tick marker. It steps on once both vehicles' tick-k setpoints (time_boot_ms = tick time)
+have arrived, or after ``lockstep_timeout`` wall seconds (counted). A vehicle whose setpoint
+timed out is not waited for again until it sends a setpoint, so a client that died costs one
+timeout, not one per tick. Before any client has answered, the sim holds tick 0 and re-sends its
+telemetry every 0.2 s of wall time. Commander timers run on sim time, so the same seed gives the
+same run however fast the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import select
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.drone import DroneFirmware, DronePhysics
+from autopilot.link import parse_signing_key
+from autopilot.params import AutopilotParams
+from autopilot.rover import RoverFirmware, RoverPhysics
+
+TICK0_RESEND_S = 0.2
+
+
+# Wheel speed limit of the drive [rad/s]: about 2 m/s on 33 mm wheels, above any speed the
+# rover's laws ask for, so the motors' torque limit (in the sim) is what really bounds it.
+MAX_WHEEL_SPEED = 60.0
+
+
+def drone_physics(world_params) -> DronePhysics:
+    """The airframe constants the firmware uses: the world's, URDF defaults where not set."""
+    d = world_params.drone.resolved()
+    return DronePhysics(
+        mass=float(d["mass"]),
+        k_f=float(d["k_f"]),
+        max_rotor_speed=float(d["max_rotor_speed"]),
+        gravity=float(world_params.gravity),
+    )
+
+
+def rover_physics(world_params) -> RoverPhysics:
+    from sim.vehicles import rover_properties
+
+    r = rover_properties()
+    return RoverPhysics(float(r["wheel_radius"]), float(r["wheel_separation"]), MAX_WHEEL_SPEED)
+
+
+class TruthRecorder:
+    """WorldState at each control tick, for truth.npz (arrays named as the fields)."""
+
+    def __init__(self):
+        self.rows: dict[str, list] = {}
+
+    def add(self, state, drone_mode: int, armed: bool) -> None:
+        for f in dataclasses.fields(state):
+            v = getattr(state, f.name)
+            if f.name == "loadcell":
+                t = np.nan if v is None else float(v.t)
+                force = np.full(3, np.nan) if v is None else np.asarray(v.force, float)
+                self.rows.setdefault("loadcell_t", []).append(t)
+                self.rows.setdefault("loadcell_force", []).append(force)
+                continue
+            self.rows.setdefault(f.name, []).append(np.asarray(v))
+        self.rows.setdefault("drone_mode", []).append(drone_mode)
+        self.rows.setdefault("armed", []).append(bool(armed))
+
+    def save(self, path) -> None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {k: np.asarray(v) for k, v in self.rows.items()}
+        np.savez_compressed(path, **arrays)
+
+
+class Simulator:
+    """World + drone firmware (sysid 1) + rover firmware (sysid 2) + a clock.
+
+    Built directly from WorldParams and AutopilotParams so tests and the benchmark need no
+    scenario file. ``trace_setpoints`` records (setpoint time_boot_ms, wall time of the physics
+    step that first used it) for the latency benchmark.
+    """
+
+    def __init__(
+        self,
+        world_params,
+        autopilot_params: AutopilotParams | None = None,
+        control_hz: float = 50.0,
+        lockstep: bool = False,
+        drone_ports=(14540, 14550),
+        rover_ports=(14541, 14551),
+        bind: str = "127.0.0.1",
+        signing_key: bytes | None = None,
+        record_truth: bool = True,
+        trace_setpoints: bool = False,
+    ):
+        from sim.world import World
+
+        if not control_hz > 0:
+            raise ValueError(f"control_hz: expected a positive rate, got {control_hz}")
+        self.params = autopilot_params or AutopilotParams()
+        self.control_hz = float(control_hz)
+        self.lockstep = bool(lockstep)
+        self.world = World(world_params)
+        self.dt = 1.0 / float(world_params.physics_hz)
+        base = 0.0 if lockstep else None
+        common = dict(params=self.params, bind=bind, signing_key=signing_key, unix_time_base=base)
+        self.drone = DroneFirmware(drone_physics(world_params), drone_ports, **common)
+        self.rover = RoverFirmware(rover_physics(world_params), rover_ports, **common)
+        self.vehicles = (self.drone, self.rover)
+        self.truth = TruthRecorder() if record_truth else None
+        self.tick = 0
+        self.lockstep_timeouts = 0
+        self.steps = 0
+        self.trace: list[tuple[int, float]] | None = [] if trace_setpoints else None
+        self._traced_sp = None
+        self._absent: set[int] = set()
+        self._answered = False
+        state = self.world.state()
+        for v in self.vehicles:
+            v.observe(state)
+        self.state = state
+        self._fds = [lk.sock for v in self.vehicles for lk in v.links]
+
+    # -- addresses ----------------------------------------------------------------------
+    def listening(self) -> dict[str, list[tuple[str, int, int]]]:
+        """vehicle -> [(local host, local port, destination port)] per link."""
+        return {v.kind: [(*lk.local_address, lk.dest[1]) for lk in v.links] for v in self.vehicles}
+
+    @property
+    def t(self) -> float:
+        return float(self.world.t)
+
+    # -- one physics step -----------------------------------------------------------------
+    def poll(self) -> int:
+        now = self.t
+        return sum(v.poll(now) for v in self.vehicles)
+
+    def physics_step(self) -> None:
+        now = self.t
+        for v in self.vehicles:
+            v.update(now)
+        rotors = self.drone.control(self.dt)
+        if self.trace is not None and self.drone.setpoint is not self._traced_sp:
+            self._traced_sp = self.drone.setpoint
+            if self._traced_sp is not None and self.drone.commander.armed:
+                self.trace.append((self._traced_sp.time_boot_ms, time.monotonic()))
+        self.world.set_rotor_speeds(np.asarray(rotors, float))
+        left, right = self.rover.control(self.dt)
+        self.world.set_rover_brake(self.rover.brake())
+        self.world.set_wheel_speeds(float(left), float(right))
+        self.world.step()
+        self.steps += 1
+        state = self.world.state()
+        self.state = state
+        for v in self.vehicles:
+            v.observe(state)
+            v.publish_due(float(state.t))
+
+    def _tick_time(self, k: int) -> float:
+        return k / self.control_hz
+
+    def _record_tick(self) -> None:
+        if self.truth is not None:
+            c = self.drone.commander
+            self.truth.add(self.state, int(c.mode.main), c.armed)
+
+    # -- clocks -------------------------------------------------------------------------
+    def run(
+        self,
+        duration: float | None = None,
+        stop: threading.Event | None = None,
+        progress: bool = False,
+    ) -> None:
+        """Run until ``duration`` of sim time (None = until ``stop`` is set)."""
+        stop = stop or threading.Event()
+        end = math.inf if duration is None else float(duration)
+        if self.lockstep:
+            self._run_lockstep(end, stop, progress)
+        else:
+            self._run_realtime(end, stop, progress)
+
+    def _progress(self, wall0: float, t0: float, last: list[float]) -> None:
+        now = time.monotonic()
+        if now - last[0] >= 0.5:
+            rtf = (self.t - t0) / max(now - wall0, 1e-9)
+            print(f"progress t={self.t:.2f} rtf={rtf:.2f}", flush=True)
+            last[0] = now
+
+    def _run_realtime(self, end: float, stop: threading.Event, progress: bool) -> None:
+        wall0, t0 = time.monotonic(), self.t
+        last = [wall0]
+        n = 0
+        while not stop.is_set() and self.t < end - 1e-9:
+            deadline = wall0 + n * self.dt
+            while True:
+                wait = deadline - time.monotonic()
+                if wait <= 0:
+                    break
+                ready, _, _ = select.select(self._fds, [], [], wait)
+                if ready:
+                    self.poll()
+            self.poll()
+            k_before = int(math.floor(self.t * self.control_hz + 1e-9))
+            self.physics_step()
+            n += 1
+            if int(math.floor(self.t * self.control_hz + 1e-9)) > k_before:
+                self._record_tick()
+            lag = time.monotonic() - (wall0 + n * self.dt)
+            if lag > 0.25:
+                # far behind (slow machine): rebase instead of bursting steps to catch up
+                wall0 += lag
+            if progress:
+                self._progress(wall0, t0, last)
+
+    def _run_lockstep(self, end: float, stop: threading.Event, progress: bool) -> None:
+        wall0, t0 = time.monotonic(), self.t
+        last = [wall0]
+        for v in self.vehicles:
+            v.publish_due(self.t)
+        while not stop.is_set():
+            t_k = self._tick_time(self.tick)
+            while self.t < t_k - 1e-9:
+                self.physics_step()
+            self._record_tick()
+            tick_ms = int(round(1000.0 * t_k))
+            for v in self.vehicles:
+                v.tick_marker(t_k)
+            if self.t >= end - 1e-9:
+                break
+            self._wait_setpoints(tick_ms, stop)
+            self.tick += 1
+            if progress:
+                self._progress(wall0, t0, last)
+
+    def _wait_setpoints(self, tick_ms: int, stop: threading.Event) -> None:
+        """Block until every present vehicle has sent its tick setpoint, or the timeout."""
+        timeout = self.params.lockstep_timeout
+        started = time.monotonic()
+        resend = started + TICK0_RESEND_S
+        while not stop.is_set():
+            self.poll()
+            got = {i for i, v in enumerate(self.vehicles) if v.last_setpoint_ms == tick_ms}
+            for i in got:
+                self._absent.discard(i)
+                self._answered = True
+            waiting = {0, 1} - got - self._absent
+            if not waiting:
+                return
+            now = time.monotonic()
+            if not self._answered:
+                # nobody has spoken yet: hold tick 0 and keep announcing it
+                if now >= resend:
+                    for v in self.vehicles:
+                        for name in ("HEARTBEAT", *v.streams.interval):
+                            msg = v.build(name)
+                            if msg is not None and name != "SYSTEM_TIME":
+                                v.send(msg)
+                        v.tick_marker(v.now)
+                    resend = now + TICK0_RESEND_S
+                select.select(self._fds, [], [], max(0.0, min(resend - now, 0.05)))
+                continue
+            if now - started >= timeout:
+                self.lockstep_timeouts += 1
+                self._absent |= waiting
+                for i in waiting:
+                    self.vehicles[i].statustext(f"Lockstep: tick {tick_ms} ms timed out", 4)
+                return
+            select.select(self._fds, [], [], min(timeout - (now - started), 0.05))
+
+    def close(self) -> None:
+        for v in self.vehicles:
+            v.close()
+        self.world.close()
+
+
+# -- the `tetherkite sim` command ------------------------------------------------------------
+def _ports(text: str, what: str) -> tuple[int, int]:
+    try:
+        a, b = (int(x) for x in text.split(","))
+    except ValueError:
+        raise SystemExit(f"{what}: expected two ports 'OFFBOARD,GCS', got {text!r}") from None
+    for p in (a, b):
+        if not 0 < p < 65536:
+            raise SystemExit(f"{what}: expected ports in 1..65535, got {p}")
+    return a, b
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tetherkite sim", description=__doc__.split("\n")[0])
+    p.add_argument("scenario", nargs="?", help="packaged scenario name or TOML file")
+    p.add_argument("--lockstep", action="store_true", help="step only when setpoints arrive")
+    p.add_argument("--drone-ports", default="14540,14550", help="OFFBOARD,GCS destination ports")
+    p.add_argument("--rover-ports", default="14541,14551", help="OFFBOARD,GCS destination ports")
+    p.add_argument("--bind", default="127.0.0.1", help="local address (loopback by default)")
+    p.add_argument("--truth-out", help="write truth.npz here at the end")
+    p.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
+    p.add_argument("--progress", action="store_true", help="print progress t=.. rtf=.. lines")
+    p.add_argument("--signing-key", help="MAVLink 2 signing key, 64 hex digits")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from tetherkite.scenario import (
+        ScenarioError,
+        default_scenario_path,
+        load_scenario,
+        scenario_path,
+    )
+
+    try:
+        path = scenario_path(args.scenario) if args.scenario else default_scenario_path()
+        scenario = load_scenario(path)
+    except ScenarioError as err:
+        print(f"tetherkite sim: {err}", file=sys.stderr)
+        return 2
+    try:
+        key = parse_signing_key(args.signing_key)
+    except ValueError as err:
+        print(f"tetherkite sim: {err}", file=sys.stderr)
+        return 2
+    duration = scenario.duration if args.duration is None else args.duration
+    if not duration > 0:
+        print(f"tetherkite sim: duration: expected > 0 s, got {duration}", file=sys.stderr)
+        return 2
+    sim = Simulator(
+        scenario.world_params(),
+        scenario.autopilot,
+        control_hz=scenario.rates.control_hz,
+        lockstep=args.lockstep,
+        drone_ports=_ports(args.drone_ports, "--drone-ports"),
+        rover_ports=_ports(args.rover_ports, "--rover-ports"),
+        bind=args.bind,
+        signing_key=key,
+    )
+    stop = threading.Event()
+
+    def _stop(signum, _frame):
+        stop.set()
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    clock = "lockstep" if args.lockstep else "real time"
+    for kind, links in sim.listening().items():
+        for host, port, dest in links:
+            print(f"{kind}: udp {host}:{port} -> 127.0.0.1:{dest}", flush=True)
+    print(f"sim: {Path(str(path)).stem}, {clock}, {duration:g} s", flush=True)
+    try:
+        sim.run(duration, stop, progress=args.progress)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if args.truth_out and sim.truth is not None:
+            sim.truth.save(args.truth_out)
+        print(
+            f"sim: stopped at t={sim.t:.3f} s, lockstep timeouts {sim.lockstep_timeouts}, "
+            f"invalid setpoints {sim.drone.invalid_setpoints + sim.rover.invalid_setpoints}",
+            flush=True,
+        )
+        sim.close()
+    return 0
