@@ -277,5 +277,11 @@ def summarize(scenario: Scenario, run_dir: str | Path) -> dict[str, Any]:
         "passed": all(c.passed for c in criteria),
         "criteria": [asdict(c) for c in criteria],
     }
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    write_summary(run_dir, summary)
     return summary
+
+
+def write_summary(run_dir: str | Path, summary: dict[str, Any]) -> Path:
+    path = Path(run_dir) / "summary.json"
+    path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    return path

@@ -429,9 +429,17 @@ def _validate(file: Path, model: type[BaseModel], data: Any, prefix: Any) -> Any
                 f"must have more items (item [{loc[-1]}] is missing)",
                 _lookup(data, first["loc"][:-1]),
             ) from None
-        raise ScenarioError(
-            file, _dotted(loc), _expected(first), first.get("input", None)
-        ) from None
+        got = first.get("input", None)
+        if first["type"] == "missing":
+            got = _Nothing()
+        elif first["type"] == "union_tag_invalid":
+            got = first.get("ctx", {}).get("tag")
+        raise ScenarioError(file, _dotted(loc), _expected(first), got) from None
+
+
+class _Nothing:
+    def __repr__(self) -> str:
+        return "nothing"
 
 
 def _lookup(data: Any, loc: tuple[Any, ...]) -> Any:

@@ -1,0 +1,83 @@
+"""`tetherkite check [SCENARIO...]`: run many scenarios in parallel and print a pass/fail table.
+
+Each scenario is a full `tetherkite run` (without video: the check is about the criteria) in
+its own worker process, with its own free UDP ports, so runs never collide. With no scenario
+given it runs every packaged scenario except ``smoke`` (which exists for the tests). Exit code
+0 if all passed, 1 if any failed, 2 if a scenario file is bad (then nothing runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from tetherkite.scenario import ScenarioError, load_scenario, packaged_scenarios
+
+
+def _one(scenario_ref: str, run_dir: str) -> dict[str, Any]:
+    """Worker: one run, no progress bar, no video; never raises (a crash is a failure)."""
+    from tetherkite.run import RunFailed, execute
+
+    started = time.perf_counter()
+    try:
+        summary = execute(load_scenario(scenario_ref), Path(run_dir), video=False, progress=False)
+    except (RunFailed, OSError, RuntimeError) as err:
+        summary = {"passed": False, "criteria": [], "problems": [f"{type(err).__name__}: {err}"]}
+    summary["wall_s"] = round(time.perf_counter() - started, 1)
+    summary["run_dir"] = run_dir
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="tetherkite check", description=__doc__.splitlines()[0])
+    ap.add_argument("scenarios", nargs="*", help="packaged names or TOML files (default: all)")
+    ap.add_argument("--out", type=Path, default=None, help="folder for the runs")
+    ap.add_argument("--jobs", type=int, default=None, help="parallel runs (default: all cores)")
+    args = ap.parse_args(argv)
+    refs = args.scenarios or [n for n in packaged_scenarios() if n != "smoke"]
+    try:
+        loaded = [(ref, load_scenario(ref)) for ref in refs]
+    except ScenarioError as err:
+        print(err, file=sys.stderr)
+        return 2
+    root = args.out or Path("runs") / f"check-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    if root.exists() and any(root.iterdir()):
+        print(f"{root}: --out: expected a new or empty folder, got one with files", file=sys.stderr)
+        return 2
+    root.mkdir(parents=True, exist_ok=True)
+    jobs = max(1, args.jobs or os.cpu_count() or 1)
+    results: dict[str, dict[str, Any]] = {}
+    with ProcessPoolExecutor(max_workers=min(jobs, len(loaded))) as pool:
+        futures = {}
+        for k, (_ref, s) in enumerate(loaded):
+            run_dir = root / f"{k:02d}-{s.name}"
+            futures[pool.submit(_one, str(s.file), str(run_dir))] = s.name
+        for fut in as_completed(futures):
+            name = futures[fut]
+            results[name] = fut.result()
+            r = results[name]
+            print(f"{'pass' if r['passed'] else 'FAIL'}  {name}  ({r['wall_s']} s)", flush=True)
+    _table(loaded, results, root)
+    return 0 if all(r["passed"] for r in results.values()) else 1
+
+
+def _table(loaded, results: dict[str, dict[str, Any]], root: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"tetherkite check -> {root}")
+    for col in ("scenario", "result", "failed criteria", "wall s"):
+        table.add_column(col)
+    for _, s in loaded:
+        r = results[s.name]
+        failed = [c["name"] for c in r.get("criteria", []) if not c["passed"]]
+        failed += r.get("problems", [])
+        mark = "[green]pass[/]" if r["passed"] else "[red]FAIL[/]"
+        table.add_row(s.name, mark, ", ".join(failed) or "-", str(r.get("wall_s", "")))
+    Console().print(table)

@@ -1,0 +1,286 @@
+"""`tetherkite run [SCENARIO] [--out DIR] [--video/--no-video]`: one scenario, end to end.
+
+Starts the simulator (`tetherkite sim`, both vehicles' autopilots) and the ground client
+(`tetherkite mission`) as two processes joined by UDP on loopback, in lockstep, on ports chosen
+free by the OS so parallel runs never collide; shows the sim's progress; then judges the run
+(summary.json), draws the plots and renders the video. Exit code 0 if every criterion passed,
+1 if not, 2 if the scenario is bad (nothing is written then).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from contextlib import ExitStack
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from tetherkite.scenario import Scenario, ScenarioError, load_scenario
+
+PROGRESS = re.compile(r"progress t=([-+0-9.eE]+) rtf=([-+0-9.eE]+|inf|nan)")
+
+
+def free_udp_ports(n: int) -> list[int]:
+    """``n`` distinct loopback UDP ports the OS reports free (bind to port 0, read, release).
+
+    Held open together so the OS hands out distinct ones; a tiny race remains until the child
+    binds, which loopback ephemeral ranges make negligible.
+    """
+    socks = []
+    try:
+        for _ in range(n):
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind(("127.0.0.1", 0))
+            socks.append(s)
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+def default_run_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    path = root / f"{scenario.name}-{stamp}"
+    k = 1
+    while path.exists():  # two runs in the same second
+        k += 1
+        path = root / f"{scenario.name}-{stamp}-{k}"
+    return path
+
+
+def commands(scenario_file: Path, run_dir: Path, ports: list[int]) -> tuple[list[str], list[str]]:
+    """The sim's and the mission's command lines (docs/interfaces.md, process command lines)."""
+    drone_off, drone_gcs, rover_off, rover_gcs = ports
+    py = [sys.executable, "-m", "tetherkite"]
+    sim = py + [
+        "sim", str(scenario_file), "--lockstep", "--progress",
+        "--truth-out", str(run_dir / "truth.npz"),
+        "--drone-ports", f"{drone_off},{drone_gcs}",
+        "--rover-ports", f"{rover_off},{rover_gcs}",
+    ]  # fmt: skip
+    mission = py + [
+        "mission", str(scenario_file), "--lockstep",
+        "--drone", f"udpin:127.0.0.1:{drone_off}",
+        "--rover", f"udpin:127.0.0.1:{rover_off}",
+        "--log-dir", str(run_dir),
+    ]  # fmt: skip
+    return sim, mission
+
+
+class RunFailed(RuntimeError):
+    pass
+
+
+def run_processes(
+    scenario: Scenario, run_dir: Path, *, progress: bool = True, timeout: float | None = None
+) -> dict[str, Any]:
+    """Start mission and sim, follow the sim's progress lines, wait for both; kill both on
+    Ctrl-C or on a timeout. Returns exit codes and wall time."""
+    scenario_file = run_dir / "scenario.toml"
+    ports = free_udp_ports(4)
+    sim_cmd, mission_cmd = commands(scenario_file, run_dir, ports)
+    timeout = timeout if timeout is not None else 120.0 + 20.0 * scenario.duration
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    started = time.perf_counter()
+    with ExitStack() as stack:
+        mission_log = stack.enter_context(open(run_dir / "mission.stderr.txt", "w"))
+        sim_log = stack.enter_context(open(run_dir / "sim.stderr.txt", "w"))
+        # the client first: it binds the ports the sim sends to
+        mission = subprocess.Popen(
+            mission_cmd, stdout=mission_log, stderr=subprocess.STDOUT, env=env
+        )
+        sim = subprocess.Popen(
+            sim_cmd, stdout=subprocess.PIPE, stderr=sim_log, text=True, bufsize=1, env=env
+        )
+        children = [sim, mission]
+        bar = _Bar(progress, scenario.duration)
+        try:
+            assert sim.stdout is not None
+            for line in sim.stdout:
+                m = PROGRESS.search(line)
+                if m:
+                    bar.update(float(m.group(1)), float(m.group(2)))
+                if time.perf_counter() - started > timeout:
+                    raise RunFailed(f"timed out after {timeout:.0f} s of wall time")
+            sim_rc = sim.wait(timeout=max(1.0, timeout - (time.perf_counter() - started)))
+            mission_rc = mission.wait(timeout=30.0)
+        except (KeyboardInterrupt, RunFailed, subprocess.TimeoutExpired):
+            _stop(children)
+            raise
+        finally:
+            bar.close()
+            _stop(children)
+    return {
+        "sim_rc": sim_rc,
+        "mission_rc": mission_rc,
+        "wall_s": time.perf_counter() - started,
+        "ports": ports,
+    }
+
+
+def _stop(children: list[subprocess.Popen]) -> None:
+    """SIGINT first (both write their files on a clean stop), then SIGKILL."""
+    for child in children:
+        if child.poll() is None:
+            child.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + 5.0
+    for child in children:
+        try:
+            child.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+
+
+class _Bar:
+    """A rich progress bar over sim time, with the real-time factor."""
+
+    def __init__(self, enabled: bool, duration: float):
+        self.progress = None
+        if not enabled:
+            return
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.progress = Progress(
+            TextColumn("sim"),
+            BarColumn(),
+            TextColumn("t = {task.completed:6.2f} / {task.total:g} s"),
+            TextColumn("rtf {task.fields[rtf]}"),
+            TimeElapsedColumn(),
+        )
+        self.task = self.progress.add_task("sim", total=duration, rtf="-")
+        self.progress.start()
+
+    def update(self, t: float, rtf: float) -> None:
+        if self.progress is not None:
+            self.progress.update(self.task, completed=t, rtf=f"{rtf:.2f}x")
+
+    def close(self) -> None:
+        if self.progress is not None:
+            self.progress.stop()
+            self.progress = None
+
+
+def execute(
+    scenario: Scenario,
+    run_dir: Path,
+    *,
+    video: bool = True,
+    progress: bool = True,
+    video_size: tuple[int, int] = (640, 480),
+    video_fps: float = 25.0,
+    workers: int | None = None,
+) -> dict[str, Any]:
+    """Run a loaded scenario into ``run_dir``; returns the summary (with timings added)."""
+    from tetherkite import criteria, plots
+
+    run_dir.mkdir(parents=True, exist_ok=False)
+    (run_dir / "scenario.toml").write_text(scenario.text, encoding="utf-8")
+    info = run_processes(scenario, run_dir, progress=progress)
+    summary = criteria.summarize(scenario, run_dir)
+    problems = []
+    if info["sim_rc"] != 0:
+        problems.append(f"sim exited {info['sim_rc']} (see sim.stderr.txt)")
+    if info["mission_rc"] != 0:
+        problems.append(f"mission exited {info['mission_rc']} (see mission.stderr.txt)")
+    if (run_dir / "truth.npz").is_file():
+        plots.make_all(scenario, run_dir)
+        if video:
+            from tetherkite.video import render_video
+
+            render_video(
+                run_dir, width=video_size[0], height=video_size[1], fps=video_fps,
+                workers=workers, progress=progress,
+            )  # fmt: skip
+    summary["processes"] = {k: info[k] for k in ("sim_rc", "mission_rc")}
+    summary["problems"] = problems
+    summary["wall_s"] = round(info["wall_s"], 2)
+    if problems:
+        summary["passed"] = False
+    criteria.write_summary(run_dir, summary)
+    return summary
+
+
+def print_summary(summary: dict[str, Any], run_dir: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{summary['scenario']}  ->  {run_dir}")
+    for col in ("criterion", "value", "limit", "result", "note"):
+        table.add_column(col)
+    for c in summary["criteria"]:
+        mark = "[green]pass[/]" if c["passed"] else "[red]FAIL[/]"
+        table.add_row(c["name"], _fmt(c["value"]), _fmt(c["limit"]), mark, c.get("note", ""))
+    console = Console()
+    console.print(table)
+    for p in summary.get("problems", []):
+        console.print(f"[red]problem:[/] {p}")
+    verdict = "[green]PASSED[/]" if summary["passed"] else "[red]FAILED[/]"
+    console.print(f"{verdict} in {summary.get('wall_s', 0):.1f} s of wall time")
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return "-" if v is None else str(v)
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="tetherkite run", description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?", default=None, help="a packaged name or a TOML file")
+    ap.add_argument(
+        "--out", type=Path, default=None, help="run folder (default runs/<name>-<time>)"
+    )
+    ap.add_argument("--video", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument("--video-size", default="640x480", help="WIDTHxHEIGHT of the video")
+    ap.add_argument("--video-fps", type=float, default=25.0)
+    ap.add_argument("--workers", type=int, default=None, help="video render workers (all cores)")
+    ap.add_argument("--no-progress", action="store_true")
+    return ap
+
+
+def _size(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"(\d+)x(\d+)", text)
+    if not m:
+        raise ValueError(f"--video-size: expected WIDTHxHEIGHT such as 640x480, got {text!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+        size = _size(args.video_size)
+    except (ScenarioError, ValueError) as err:
+        print(err, file=sys.stderr)
+        return 2
+    run_dir = args.out if args.out is not None else default_run_dir(scenario)
+    if run_dir.exists() and any(run_dir.iterdir()):
+        print(
+            f"{run_dir}: --out: expected a new or empty folder, got one with files", file=sys.stderr
+        )
+        return 2
+    if run_dir.exists():
+        run_dir.rmdir()
+    try:
+        summary = execute(
+            scenario, run_dir, video=args.video, progress=not args.no_progress,
+            video_size=size, video_fps=args.video_fps, workers=args.workers,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print("interrupted: both processes stopped", file=sys.stderr)
+        return 130
+    except RunFailed as err:
+        print(f"run failed: {err}", file=sys.stderr)
+        return 1
+    print_summary(summary, run_dir)
+    return 0 if summary["passed"] else 1
