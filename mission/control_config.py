@@ -133,7 +133,7 @@ class ControllerConfig(_Strict):
     pitch: FuzzyAxisConfig = Field(default_factory=_pitch_default)
     yaw: FuzzyAxisConfig = Field(default_factory=_yaw_default)
     adaptive: AdaptiveConfig = Field(default_factory=AdaptiveConfig)
-    force_estimator: ForceEstimatorConfig = Field(default_factory=ForceEstimatorConfig)
+    estimator: ForceEstimatorConfig = Field(default_factory=ForceEstimatorConfig)
     explain: bool = Field(default=True, description="build the explanation dict at each tick")
 
     @model_validator(mode="after")
