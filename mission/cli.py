@@ -1,0 +1,77 @@
+"""`tetherkite mission`: the ground-side offboard client as a process.
+
+    tetherkite mission [SCENARIO] [--lockstep] [--drone URL] [--rover URL] [--log-dir DIR]
+                       [--signing-key HEX]
+
+Against PX4 SITL (which sends to 14540 itself) the defaults need no options:
+`tetherkite mission scenarios/paper-fuzzy.toml`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="tetherkite mission",
+        description="Fly the tethered drone from the ground over MAVLink (PX4 offboard).",
+    )
+    p.add_argument("scenario", nargs="?", help="scenario name or TOML file (default paper-fuzzy)")
+    p.add_argument("--lockstep", action="store_true", help="answer the simulator's tick markers")
+    p.add_argument("--drone", help="drone link, default udpin:127.0.0.1:14540")
+    p.add_argument("--rover", help="rover link, default udpin:127.0.0.1:14541")
+    p.add_argument("--log-dir", type=Path, help="write telemetry.tlog, log.csv, explain.jsonl here")
+    p.add_argument("--signing-key", help="MAVLink 2 signing secret, 64 hex characters")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    # Imported here so `--help` answers at once; none of these loads physics.
+    from mission.link import LinkError
+    from mission.offboard import MissionError, OffboardMission
+    from tetherkite.scenario import ScenarioError, load_scenario, scenario_path
+
+    try:
+        scenario = load_scenario(scenario_path(args.scenario))
+        cfg = scenario.mission_config()
+        link = cfg.link.model_copy(
+            update={
+                k: v
+                for k, v in (
+                    ("drone", args.drone),
+                    ("rover", args.rover),
+                    ("signing_key", args.signing_key),
+                )
+                if v is not None
+            }
+        )
+        cfg = cfg.model_copy(update={"link": link})
+        mission = OffboardMission(cfg, lockstep=args.lockstep, log_dir=args.log_dir)
+    except (ScenarioError, LinkError) as exc:
+        print(f"tetherkite mission: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"tetherkite mission: cannot open the links: {exc}", file=sys.stderr)
+        return 2
+
+    def _stop(signum, _frame):
+        mission.phase = "done"
+        mission.stopped_reason = f"signal {signal.Signals(signum).name}"
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    print(
+        f"tetherkite mission: drone {cfg.link.drone}, rover {cfg.link.rover}, "
+        f"{'lockstep' if args.lockstep else 'real time'} at {cfg.control_hz:g} Hz",
+        flush=True,
+    )
+    try:
+        return mission.run()
+    except MissionError as exc:
+        print(f"tetherkite mission: {exc}", file=sys.stderr)
+        return 1
