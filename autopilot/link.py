@@ -13,6 +13,7 @@ the MAVLink signing guide suggests.
 from __future__ import annotations
 
 import socket
+import struct
 import time
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -115,8 +116,14 @@ class UdpLink:
             self.send_errors += 1
 
     def send(self, msg) -> None:
-        """Pack and send one pymavlink message object (sequence and signature added here)."""
-        self.mav.send(msg)
+        """Pack and send one pymavlink message object (sequence and signature added here).
+
+        A value that cannot be packed (e.g. a float beyond float32) is counted, not raised: the
+        simulation must not stop because one telemetry message is unsendable."""
+        try:
+            self.mav.send(msg)
+        except (OverflowError, ValueError, TypeError, struct.error):
+            self.send_errors += 1
 
     def receive(self, max_datagrams: int = 256) -> list:
         """Read waiting datagrams; return the good messages, counting everything else."""

@@ -1,0 +1,137 @@
+"""A minimal offboard client on plain pymavlink, for the firmware's tests and benchmark.
+
+It listens like an SDK (``udpin`` on a port of its own, which the sim is told to send to) and
+answers the address the vehicle speaks from. It is not the mission client: it only proves the
+protocol edge works for a plain pymavlink user.
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import time
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+
+class _Writer:
+    def __init__(self, probe: Probe):
+        self.probe = probe
+
+    def write(self, buf: bytes) -> None:
+        if self.probe.peer is not None:
+            self.probe.sock.sendto(buf, self.probe.peer)
+
+
+class Probe:
+    """A ground-side MAVLink 2 endpoint bound to 127.0.0.1:<free port>."""
+
+    def __init__(self, sysid: int = 255, compid: int = 190, signing_key: bytes | None = None):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.peer: tuple[str, int] | None = None
+        self.mav = mavlink2.MAVLink(_Writer(self), srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        if signing_key is not None:
+            self.mav.signing.secret_key = signing_key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.timestamp = int((time.time() - 1420070400) * 1e5)
+        self.backlog: list = []
+
+    def recv(self, timeout: float = 0.0) -> list:
+        """Messages that arrive within ``timeout`` s (at least what is already waiting)."""
+        out, self.backlog = self.backlog, []
+        end = time.monotonic() + timeout
+        while True:
+            wait = max(0.0, end - time.monotonic())
+            ready, _, _ = select.select([self.sock], [], [], wait)
+            if not ready:
+                break
+            data, addr = self.sock.recvfrom(65535)
+            self.peer = addr
+            for m in self.mav.parse_buffer(data) or []:
+                if m.get_type() != "BAD_DATA":
+                    out.append(m)
+            if out and time.monotonic() >= end:
+                break
+        return out
+
+    def wait(self, kind: str, timeout: float = 5.0, cond=None, keep: list | None = None):
+        """The first message of type ``kind`` (and ``cond``) within ``timeout`` s, else None.
+
+        Messages after the match in the same batch stay queued for the next call."""
+        end = time.monotonic() + timeout
+        while True:
+            while self.backlog:
+                m = self.backlog.pop(0)
+                if keep is not None:
+                    keep.append(m)
+                if m.get_type() == kind and (cond is None or cond(m)):
+                    return m
+            if time.monotonic() >= end:
+                return None
+            got = self.recv(min(0.05, max(0.0, end - time.monotonic())))
+            self.backlog.extend(got)
+
+    def send(self, msg) -> None:
+        self.mav.send(msg)
+
+    def send_raw(self, data: bytes) -> None:
+        if self.peer is not None:
+            self.sock.sendto(data, self.peer)
+
+    def command(self, target: int, cmd: int, *params: float, timeout: float = 3.0):
+        """COMMAND_LONG; returns the COMMAND_ACK (or None)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(mavlink2.MAVLink_command_long_message(target, 1, cmd, 0, *p))
+        return self.wait("COMMAND_ACK", timeout, cond=lambda m: m.command == cmd)
+
+    def attitude_target(
+        self,
+        q,
+        thrust: float,
+        type_mask: int = 7,
+        yaw_rate: float = 0.0,
+        time_boot_ms: int = 0,
+        target: int = 1,
+    ) -> None:
+        self.send(
+            mavlink2.MAVLink_set_attitude_target_message(
+                time_boot_ms, target, 1, type_mask, list(q), 0.0, 0.0, yaw_rate, thrust
+            )
+        )
+
+    def position_target(
+        self,
+        x=0.0,
+        y=0.0,
+        vx=0.0,
+        vy=0.0,
+        type_mask: int = 0b110111111000,
+        time_boot_ms: int = 0,
+        target: int = 2,
+    ) -> None:
+        self.send(
+            mavlink2.MAVLink_set_position_target_local_ned_message(
+                time_boot_ms,
+                target,
+                1,
+                mavlink2.MAV_FRAME_LOCAL_NED,
+                type_mask,
+                x,
+                y,
+                0.0,
+                vx,
+                vy,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            )
+        )
+
+    def close(self) -> None:
+        self.sock.close()
