@@ -1,0 +1,259 @@
+"""Validated parameters of the physics world (pydantic, unknown keys are errors).
+
+No pybullet import here: the ground client loads scenario files through these models without
+loading physics. Vehicle constants default to the values in the URDF ``<properties>``
+(``sim.vehicles``); a field left ``None`` means "the vehicle model's value".
+
+Errors name the field: ``validation_error_lines`` turns a pydantic ``ValidationError`` into
+``"field.path: message, got value"`` lines (``ParamsError`` carries them).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from sim.vehicles import drone_properties, rover_properties
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+
+_ROVER = rover_properties()
+#: Height [m] of the tether anchor above flat ground with the rover resting on its wheels.
+ROVER_ATTACH_HEIGHT: float = _ROVER["wheel_radius"] + _ROVER["anchor_z"]
+#: Depth [m] of the paper drone's tether attachment below its centre of mass (base origin).
+DRONE_ATTACH_DEPTH: float = -drone_properties("paper")["tether_attach_z"]
+
+#: MIL-F-8785C low-altitude turbulence: wind speed at 20 ft, W20 [m/s] (15, 30, 45 knots).
+DRYDEN_W20 = {"light": 15 * 0.514444, "moderate": 30 * 0.514444, "severe": 45 * 0.514444}
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class RoverParams(_Model):
+    """Differential-drive rover (``sim/assets/rover.urdf``)."""
+
+    mass: PositiveFloat = 3.0  # kg; the paper's simulation rover (§6.1); ~1 kg for a TurtleBot3
+    max_wheel_torque: PositiveFloat = 1.5  # N m per wheel (a Dynamixel XL430's stall torque)
+    brake_torque: PositiveFloat = 20.0  # N m per wheel while braked
+    wheel_friction: PositiveFloat = 1.0  # lateral friction coefficient of the tyres
+    caster_friction: NonNegFloat = 0.01
+
+
+class DroneParams(_Model):
+    """Quadrotor: ``variant`` picks the URDF; ``None`` fields take its ``<properties>``."""
+
+    variant: Literal["paper", "crazyflie"] = "paper"
+    mass: PositiveFloat | None = None  # kg; overrides the URDF's (inertia scaled with it)
+    k_f: PositiveFloat | None = None  # N s^2, thrust f = k_f w^2 (Eq. 8)
+    k_m: PositiveFloat | None = None  # N m s^2, yaw moment M = k_m w^2 (Eq. 10)
+    arm_length: PositiveFloat | None = None  # m, L of Eq. 10
+    max_rotor_speed: PositiveFloat | None = None  # rad/s
+    rotor_time_constant: NonNegFloat = 0.0  # s, first-order rotor lag; 0 = none
+    drag_coefficient: NonNegFloat | None = None  # C_d of the wind drag model
+    frontal_area: NonNegFloat | None = None  # m^2, A of the wind drag model
+
+    def resolved(self) -> dict[str, float]:
+        """Every constant of this drone, the URDF's where the field is ``None``."""
+        props = drone_properties(self.variant)
+        out = {
+            "mass": props["mass"],
+            "k_f": props["kf"],
+            "k_m": props["km"],
+            "arm_length": props["arm"],
+            "max_rotor_speed": props["max_rotor_speed"],
+            "drag_coefficient": props["drag_coefficient"],
+            "frontal_area": props["frontal_area"],
+            "tether_attach_z": props["tether_attach_z"],
+            "rotor_time_constant": self.rotor_time_constant,
+        }
+        for key in ("mass", "k_f", "k_m", "arm_length", "max_rotor_speed"):
+            if getattr(self, key) is not None:
+                out[key] = float(getattr(self, key))
+        for key in ("drag_coefficient", "frontal_area"):
+            if getattr(self, key) is not None:
+                out[key] = float(getattr(self, key))
+        return out
+
+    def resolved_mass(self) -> float:
+        return self.resolved()["mass"]
+
+
+class TetherParams(_Model):
+    """Elastic tether: a chain of ``segments`` rigid links in series with a Kelvin-Voigt element.
+
+    ``stiffness`` K [N/m] and ``damping`` C [N s/m] are the paper's (§6.1: 20 and 1), ``length``
+    l [m] the unstretched length (5). Default N = 5 from ``bench/physics.py`` (see ``sim.tether``).
+    """
+
+    length: PositiveFloat = 5.0
+    stiffness: PositiveFloat = 20.0
+    damping: NonNegFloat = 1.0
+    segments: Annotated[int, Field(ge=1, le=200)] = 5
+    mass_per_metre: PositiveFloat = 0.001  # kg/m: 5 g over 5 m, near the paper's mass-less tether
+    drag_coefficient: NonNegFloat = 0.0  # C_d of the segments' cross-flow drag; 0 = off
+    diameter: PositiveFloat = 0.003  # m, for the drag area
+    solver_iterations: Annotated[int, Field(ge=1, le=1000)] = 50
+
+
+class LoadCellParams(_Model):
+    """3-axis load cell at the rover's anchor (an HX711-class board: 10 or 80 Hz)."""
+
+    rate_hz: PositiveFloat = 80.0
+    noise_std: NonNegFloat = 0.0  # N, per axis, Gaussian
+    bias: Vec3 = (0.0, 0.0, 0.0)  # N
+    resolution: NonNegFloat = 0.0  # N, quantisation step; 0 = none
+
+
+class _WindBase(_Model):
+    """A wind event on the drone: a ``force`` [N, world] or an ``air_velocity`` [m/s, world]
+    turned into force by the drag model 0.5 rho C_d A |v_rel| v_rel."""
+
+    t_start: NonNegFloat = 0.0
+    force: Vec3 | None = None
+    air_velocity: Vec3 | None = None
+
+    @model_validator(mode="after")
+    def _one_of(self):
+        if (self.force is None) == (self.air_velocity is None):
+            raise ValueError("give exactly one of force or air_velocity")
+        return self
+
+    @property
+    def vector(self) -> tuple[float, float, float]:
+        return self.force if self.force is not None else self.air_velocity  # type: ignore[return-value]
+
+
+class ConstantWind(_WindBase):
+    """The full value from ``t_start`` on (the paper's 6 N, 1 N wind from 4 s)."""
+
+    kind: Literal["constant"] = "constant"
+
+
+class StepWind(_WindBase):
+    """The full value from ``t_start`` for ``duration`` s (``None``: to the end)."""
+
+    kind: Literal["step"] = "step"
+    duration: PositiveFloat | None = None
+
+
+class RampWind(_WindBase):
+    """Rises linearly from 0 at ``t_start`` to the value over ``duration`` s, then holds."""
+
+    kind: Literal["ramp"] = "ramp"
+    duration: PositiveFloat = 1.0
+
+
+class OneMinusCosineWind(_WindBase):
+    """MIL-F-8785C discrete gust v = V_m/2 (1 - cos(pi x / d_m)), 0 <= x <= 2 d_m, expressed
+    over time: peak V_m at ``t_start + duration / 2``, back to 0 at ``t_start + duration``."""
+
+    kind: Literal["one_minus_cosine"] = "one_minus_cosine"
+    duration: PositiveFloat = 1.0
+
+
+class DrydenWind(_Model):
+    """MIL-F-8785C low-altitude Dryden turbulence, an air velocity through the drag model.
+
+    sigma_w = 0.1 W20, sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4,
+    L_u = L_v = h / (0.177 + 0.000823 h)^1.2, L_w = h (h and L in feet), u along the mean wind.
+    ``w20`` [m/s] or ``intensity`` (light / moderate / severe = 15 / 30 / 45 kt) sets W20;
+    ``altitude`` h [m]; ``airspeed`` V [m/s] turns lengths into times (Taylor's frozen field),
+    default |mean_air_velocity|, or W20 when there is no mean wind.
+    """
+
+    kind: Literal["dryden"] = "dryden"
+    t_start: NonNegFloat = 0.0
+    intensity: Literal["light", "moderate", "severe"] | None = None
+    w20: PositiveFloat | None = None
+    altitude: Annotated[float, Field(gt=0, le=304.8, allow_inf_nan=False)] = 5.0
+    mean_air_velocity: Vec3 = (0.0, 0.0, 0.0)
+    airspeed: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _intensity(self):
+        if (self.intensity is None) == (self.w20 is None):
+            raise ValueError("give exactly one of intensity or w20")
+        return self
+
+    @property
+    def w20_mps(self) -> float:
+        return float(self.w20) if self.w20 is not None else DRYDEN_W20[self.intensity]
+
+
+WindEvent = Annotated[
+    ConstantWind | StepWind | RampWind | OneMinusCosineWind | DrydenWind,
+    Field(discriminator="kind"),
+]
+
+
+class WorldParams(_Model):
+    """Everything ``sim.world.World`` is built from."""
+
+    physics_hz: Annotated[float, Field(ge=30, le=10000, allow_inf_nan=False)] = 240.0
+    seed: Annotated[int, Field(ge=0)] = 0
+    gravity: PositiveFloat = 9.81
+    air_density: PositiveFloat = 1.225  # kg/m^3
+    rover: RoverParams = RoverParams()
+    drone: DroneParams = DroneParams()
+    tether: TetherParams = TetherParams()
+    loadcell: LoadCellParams = LoadCellParams()
+    wind: list[WindEvent] = []
+    rover_start: Vec3 = (0.0, 0.0, 0.0)  # x, y [m], yaw [rad]
+    # drone centre of mass [m]; None: the paper's equilibrium geometry (Eq. 4-6) for T_eq = 4 N
+    # at alpha_eq = 70 deg, the tether stretched to l + T_eq / K, the drone along +X_W.
+    drone_start: Vec3 | None = None
+
+    def resolved_drone_start(self) -> tuple[float, float, float]:
+        if self.drone_start is not None:
+            return self.drone_start
+        x, y, _ = self.rover_start
+        reach = self.tether.length + 4.0 / self.tether.stiffness
+        alpha = math.radians(70.0)
+        depth = -self.drone.resolved()["tether_attach_z"]
+        return (
+            x + reach * math.cos(alpha),
+            y,
+            ROVER_ATTACH_HEIGHT + reach * math.sin(alpha) + depth,
+        )
+
+
+class ParamsError(ValueError):
+    """Bad world parameters; ``lines`` holds one ``"field.path: message, got value"`` each."""
+
+    def __init__(self, lines: list[str]):
+        self.lines = lines
+        super().__init__("invalid world parameters:\n  " + "\n  ".join(lines))
+
+
+def validation_error_lines(err: ValidationError) -> list[str]:
+    """``"field.path: message, got value"`` for each error of a pydantic ``ValidationError``.
+
+    The path skips pydantic's union-tag entries (``wind.0.dryden.w20`` -> ``wind.0.w20``).
+    """
+    tags = {"constant", "step", "ramp", "one_minus_cosine", "dryden"}
+    lines = []
+    for e in err.errors():
+        loc = [str(p) for p in e["loc"]]
+        loc = [p for i, p in enumerate(loc) if not (p in tags and i > 0 and loc[i - 1].isdigit())]
+        path = ".".join(loc) or "(top)"
+        msg = e["msg"].removeprefix("Value error, ")
+        lines.append(f"{path}: {msg}, got {e.get('input')!r}")
+    return lines
+
+
+def parse_world_params(data: WorldParams | Mapping[str, Any]) -> WorldParams:
+    """``WorldParams`` from a mapping (or as given); raises ``ParamsError`` naming each field."""
+    if isinstance(data, WorldParams):
+        return data
+    try:
+        return WorldParams.model_validate(dict(data))
+    except ValidationError as err:
+        raise ParamsError(validation_error_lines(err)) from None
