@@ -121,6 +121,8 @@ class Simulator:
         self.drone = DroneFirmware(drone_physics(world_params), drone_ports, **common)
         self.rover = RoverFirmware(rover_physics(world_params), rover_ports, **common)
         self.vehicles = (self.drone, self.rover)
+        for v in self.vehicles:
+            v.lockstep_markers = self.lockstep
         self.truth = TruthRecorder() if record_truth else None
         self.tick = 0
         self.lockstep_timeouts = 0

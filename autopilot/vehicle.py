@@ -75,6 +75,7 @@ class MavlinkVehicle:
         self.last_setpoint_ms: int | None = None  # time_boot_ms of the last valid setpoint
         self._invalid_reported_at = -math.inf
         self.now = 0.0
+        self.lockstep_markers = False
 
     # -- hooks for subclasses -------------------------------------------------------------
     def _param_entries(self):
@@ -120,6 +121,8 @@ class MavlinkVehicle:
         """Send every stream due at sim time ``now``."""
         self.now = now
         for name in self.streams.due(now):
+            if name == "SYSTEM_TIME" and self.lockstep_markers:
+                continue  # in lockstep SYSTEM_TIME is the tick marker, sent last, only then
             msg = self.build(name)
             if msg is not None:
                 self.send(msg)
