@@ -47,12 +47,15 @@ def test_setpoint_loss_levels_and_descends_gently(running_sim):  # noqa: F811
 
     # wait for touchdown (or 25 s), watching the truth the sim records at each control tick
     att = drone.wait("ATTITUDE", 1.0)
+    tilt = []
     deadline = time.monotonic() + 25.0
     while time.monotonic() < deadline:
         if bool(sim.state.drone_contact_ground) or not sim.drone.commander.armed:
             break
         att = drone.wait("ATTITUDE", 0.1) or att
-        assert abs(att.roll) < 0.15 and abs(att.pitch) < 0.15  # levelled
+        tilt.append((att.time_boot_ms * 1e-3, max(abs(att.roll), abs(att.pitch))))
+    settled = [a for t, a in tilt if t > t_engaged + 1.0]
+    assert settled and max(settled) < 0.05, max(settled)  # levelled within 1 s
     drone.recv(0.5)
     rows = sim.truth.rows
     contact = np.asarray(rows["drone_contact_ground"])
