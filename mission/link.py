@@ -10,6 +10,7 @@ URLs follow mavutil's spelling: `udpin:HOST:PORT` listens there and answers whoe
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import struct
@@ -83,7 +84,14 @@ class MavLink:
 
     `poll()` returns the messages of every datagram waiting, parsed; bad bytes are dropped and
     counted, never raised. `send()` packs, signs when a key is set, and sends to the peer.
+
+    The first address that sends a valid frame becomes the peer. Frames from any other address
+    are dropped and counted in `foreign` while the peer is alive; once it has been silent for
+    `takeover_after` wall seconds another sender may take its place (a restarted simulator or
+    vehicle comes back from a new port).
     """
+
+    takeover_after = 1.5
 
     def __init__(
         self,
@@ -108,6 +116,8 @@ class MavLink:
         self._mav.robust_parsing = True
         self._tlog = tlog
         self.bad_frames = 0
+        self.foreign = 0
+        self._peer_heard = -math.inf
         self.received = 0
         self.sent = 0
         if signing_key is not None:
@@ -136,9 +146,17 @@ class MavLink:
             except OSError:
                 # ICMP port-unreachable from a peer that went away surfaces here on Linux.
                 return out
+            now = time.monotonic()
+            if (
+                self.peer is not None
+                and addr != self.peer
+                and now - self._peer_heard < self.takeover_after
+            ):
+                self.foreign += 1
+                continue
             msgs = self._parse(data)
             if msgs:
-                self.peer = addr
+                self.peer, self._peer_heard = addr, now
                 out.extend(msgs)
 
     def _parse(self, data: bytes) -> list[mavlink.MAVLink_message]:

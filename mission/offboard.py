@@ -96,7 +96,7 @@ class OffboardMission:
         }
         self.state = {"drone": VehicleState(), "rover": VehicleState()}
         self.controller = make_controller(cfg.controller, cfg.drone_mass, cfg.gravity)
-        self.estimator = ForceEstimator(cfg.controller.force_estimator)
+        self.estimator = ForceEstimator(cfg.controller.estimator)
         self.phase = "connect"
         self._pending: list[_Pending] = []
         self._phase_t0 = 0.0
