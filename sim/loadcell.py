@@ -29,7 +29,7 @@ class LoadCell:
         self.bias = np.asarray(params.bias, dtype=float)
         self.k = 0  # index of the next sampling instant
         self._t_prev = 0.0
-        self._f_prev = np.zeros(3)
+        self._f_prev: np.ndarray | None = None  # no step yet: hold the first force
 
     def measure(self, true_force: np.ndarray) -> np.ndarray:
         """Bias, noise and quantisation on a true force [N]."""
@@ -44,6 +44,8 @@ class LoadCell:
         """Call after each physics step with its end time and the true force; returns the
         sample whose instant fell in (t_prev, t], if any (the latest, should there be two)."""
         sample = None
+        if self._f_prev is None:
+            self._f_prev = np.array(true_force, dtype=float)
         while self.k / self.p.rate_hz <= t + 1e-12:
             ts = self.k / self.p.rate_hz
             span = t - self._t_prev

@@ -98,7 +98,7 @@ class TetherParams(_Model):
     damping: NonNegFloat = 1.0
     segments: Annotated[int, Field(ge=1, le=200)] = 5
     mass_per_metre: PositiveFloat = 0.001  # kg/m: 5 g over 5 m, near the paper's mass-less tether
-    drag_coefficient: NonNegFloat = 0.0  # C_d of the segments' cross-flow drag; 0 = off
+    drag_coefficient: NonNegFloat = 1.2  # C_d of the links' cross-flow drag (a cylinder); 0 = off
     diameter: PositiveFloat = 0.003  # m, for the drag area
     solver_iterations: Annotated[int, Field(ge=1, le=1000)] = 50
 

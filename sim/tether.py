@@ -222,21 +222,25 @@ class Tether:
         )
         p.applyExternalForce(rover_id, -1, f, anchor, p.WORLD_FRAME, physicsClientId=cid)
 
-    def apply_drag(self, rho: float, air_velocity: np.ndarray) -> None:
-        """Cross-flow drag 0.5 rho C_d (diameter seg) |v_n| v_n on each link, at its centre."""
+    def apply_drag(self, rho: float, air_velocity) -> None:
+        """Cross-flow drag 0.5 rho C_d (diameter seg) |v_n| v_n on each link, at its centre, in
+        still air (``air_velocity`` None) too: it is what calms a light slack tether."""
         if self.p.drag_coefficient <= 0:
-            self.drag[:] = 0.0
             return
+        cid = self.cid
         k = 0.5 * rho * self.p.drag_coefficient * self.p.diameter * self.seg
+        ax_, ay_, az_ = (0.0, 0.0, 0.0) if air_velocity is None else tuple(air_velocity)
         for i, b in enumerate(self.links):
-            _, q = p.getBasePositionAndOrientation(b, physicsClientId=self.cid)
-            axis = _rot(q)[:, 2]
-            v_rel = air_velocity - self.v_prev[i]
-            v_n = v_rel - np.dot(v_rel, axis) * axis
-            self.drag[i] = k * float(np.linalg.norm(v_n)) * v_n
-            p.applyExternalForce(
-                b, -1, self.drag[i].tolist(), [0, 0, 0], p.LINK_FRAME, physicsClientId=self.cid
-            )
+            pos, q = p.getBasePositionAndOrientation(b, physicsClientId=cid)
+            m = p.getMatrixFromQuaternion(q)
+            v = self.v_prev[i]
+            rx, ry, rz = ax_ - v[0], ay_ - v[1], az_ - v[2]
+            along = rx * m[2] + ry * m[5] + rz * m[8]
+            nx, ny, nz = rx - along * m[2], ry - along * m[5], rz - along * m[8]
+            s = k * (nx * nx + ny * ny + nz * nz) ** 0.5
+            f = (s * nx, s * ny, s * nz)
+            self.drag[i] = f
+            p.applyExternalForce(b, -1, f, pos, p.WORLD_FRAME, physicsClientId=cid)
 
     def after_step(self) -> None:
         """Walk the momentum balance from the rover end: segment tensions, force on drone."""

@@ -97,7 +97,7 @@ class DrydenFilter:
             qk = qk + ak @ qk @ ak.T
             ak = ak @ ak
         p = qk
-        var = float(c @ p @ c.T)
+        var = float((c @ p @ c.T)[0, 0])
         self.c = c * (sigma / math.sqrt(var))
         self.rng = rng
         self.x = np.linalg.cholesky(p + 1e-300 * np.eye(n)) @ rng.standard_normal(n)
@@ -105,7 +105,7 @@ class DrydenFilter:
     def step(self) -> float:
         """Advance one dt; return the new output [m/s]."""
         self.x = self.ad @ self.x + self.lq @ self.rng.standard_normal(self.x.shape[0])
-        return float(self.c @ self.x)
+        return float((self.c @ self.x)[0])
 
 
 class DrydenSource:

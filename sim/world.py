@@ -25,7 +25,7 @@ import pybullet as p
 from sim.loadcell import LoadCell, LoadCellSample
 from sim.params import WorldParams, parse_world_params
 from sim.state import WorldState
-from sim.tether import GROUP_WORLD, Tether
+from sim.tether import GROUP_CHAIN, GROUP_WORLD, Tether
 from sim.vehicles import DRONE_URDF, ROVER_URDF, asset_path, rover_properties, urdf_mass
 from sim.wind import WindField, drag_force
 
@@ -80,6 +80,9 @@ class World:
         )
         plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
         self.ground_id = p.createMultiBody(0, plane, physicsClientId=cid)
+        p.setCollisionFilterGroupMask(
+            self.ground_id, -1, GROUP_WORLD, GROUP_WORLD | GROUP_CHAIN, physicsClientId=cid
+        )
 
         # rover: scale every link's mass and inertia to RoverParams.mass
         rp = rover_properties()
@@ -153,6 +156,13 @@ class World:
             start + self.drone_attach_local, self.drone_attach_local, self.drone_mass,
             self.ground_id,
         )  # fmt: skip
+
+        # the chain touches the ground only: pair filters too, since the group mask does not
+        # hold for the maximal-coordinate drone
+        for link in self.tether.links:
+            p.setCollisionFilterPair(link, self.drone_id, -1, -1, 0, physicsClientId=cid)
+            for j in range(-1, p.getNumJoints(self.rover_id, physicsClientId=cid)):
+                p.setCollisionFilterPair(link, self.rover_id, -1, j, 0, physicsClientId=cid)
 
         seeds = np.random.SeedSequence(prm.seed).spawn(2)
         self.wind = WindField(prm.wind, self.dt, seeds[0])
@@ -242,6 +252,7 @@ class World:
                 physicsClientId=cid,
             )  # fmt: skip
 
+        air = None
         if self.wind.sources:
             self.wind.advance()
             force, air = self.wind.force_and_air(self.t)
@@ -251,7 +262,8 @@ class World:
                 force = force + drag_force(
                     prm.air_density, dc["drag_coefficient"], dc["frontal_area"], air - v_drone
                 )
-                self.tether.apply_drag(prm.air_density, air)
+            else:
+                air = None
             self.wind_force = force
             if np.any(force):
                 pos = p.getBasePositionAndOrientation(drone, physicsClientId=cid)[0]
@@ -259,6 +271,7 @@ class World:
                     drone, -1, force.tolist(), pos, p.WORLD_FRAME, physicsClientId=cid
                 )
 
+        self.tether.apply_drag(prm.air_density, air)
         anchor, anchor_vel = self.rover_anchor()
         self.tether.apply_element(self.rover_id, anchor, anchor_vel)
         p.stepSimulation(physicsClientId=cid)
