@@ -75,7 +75,7 @@ class ForceEstimatorConfig(_Strict):
     ``measurement_noise``: load-cell noise standard deviation r, N.
     """
 
-    process_noise: float = Field(default=200.0, gt=0.0)
+    process_noise: float = Field(default=50.0, gt=0.0)
     measurement_noise: float = Field(default=0.3, gt=0.0)
     initial_rate_std: float = Field(default=5.0, gt=0.0, description="N/s")
 

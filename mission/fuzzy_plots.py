@@ -1,0 +1,93 @@
+"""The paper's Fig. 2 (membership functions) and Fig. 3 (control surface) as PNG files.
+
+Drawn from the same scikit-fuzzy objects the controllers compile (`mission.fuzzy`), the surface
+with the compiled evaluator. Headless (matplotlib Agg).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mission.control_config import ControllerConfig, FuzzyAxisConfig  # noqa: E402
+from mission.fuzzy import build_axis  # noqa: E402
+from mission.fuzzy_compiled import CompiledFuzzy  # noqa: E402
+
+LABELS = {
+    "pitch": (
+        r"input 1: $F_x^m - T_x^{eq}$ [N]",
+        r"input 2: $\dot F_x^m$ [N/s]",
+        r"output: $\theta_o^f$ [rad]",
+    ),
+    "yaw": (
+        r"input 1: $-F_y^m$ [N]",
+        r"input 2: $-\dot F_y^m$ [N/s]",
+        r"output: $\psi_o^f$ [rad/s or rad]",
+    ),
+}
+
+
+def plot_membership_functions(name: str, cfg: FuzzyAxisConfig, path: Path) -> Path:
+    """Fig. 2: the five Gaussian MFs of both inputs and the output of one axis."""
+    axis = build_axis(name, cfg)
+    fig, axes = plt.subplots(3, 1, figsize=(7, 8), constrained_layout=True)
+    for ax, var, label in zip(
+        axes, (axis.input1, axis.input2, axis.output), LABELS[name], strict=True
+    ):
+        for term in var.terms.values():
+            ax.plot(var.universe, term.mf, label=term.label)
+        ax.set_xlabel(label)
+        ax.set_ylabel("membership")
+        ax.set_ylim(0.0, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(ncol=5, fontsize=8, loc="upper center")
+    fig.suptitle(f"Membership functions of the {name} force-feedback controller (Fig. 2)")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def control_surface(name: str, cfg: FuzzyAxisConfig, n: int = 41):
+    """(X1, X2, Y) grids of the crisp output over both universes."""
+    compiled = CompiledFuzzy(build_axis(name, cfg))
+    x1 = np.linspace(compiled.u1[0], compiled.u1[-1], n)
+    x2 = np.linspace(compiled.u2[0], compiled.u2[-1], n)
+    g1, g2 = np.meshgrid(x1, x2)
+    y = compiled.evaluate_batch(g1.ravel(), g2.ravel()).reshape(g1.shape)
+    return g1, g2, y
+
+
+def plot_control_surface(name: str, cfg: FuzzyAxisConfig, path: Path, n: int = 41) -> Path:
+    """Fig. 3: the crisp output over input 1 x input 2."""
+    g1, g2, y = control_surface(name, cfg, n)
+    fig = plt.figure(figsize=(7, 5.5), constrained_layout=True)
+    ax = fig.add_subplot(projection="3d")
+    ax.plot_surface(g1, g2, y, cmap="viridis", linewidth=0, antialiased=True)
+    l1, l2, lo = LABELS[name]
+    ax.set_xlabel(l1)
+    ax.set_ylabel(l2)
+    ax.set_zlabel(lo)
+    ax.set_title(f"Control surface of the {name} controller (Fig. 3)")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_fuzzy_figures(cfg: ControllerConfig, out_dir: Path) -> list[Path]:
+    """Fig. 2 and Fig. 3 for pitch and yaw into out_dir; returns the files written."""
+    out_dir = Path(out_dir)
+    files = []
+    for name in ("pitch", "yaw"):
+        axis_cfg = getattr(cfg, name)
+        files.append(plot_membership_functions(name, axis_cfg, out_dir / f"fuzzy_mf_{name}.png"))
+        files.append(plot_control_surface(name, axis_cfg, out_dir / f"fuzzy_surface_{name}.png"))
+    return files

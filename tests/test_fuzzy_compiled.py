@@ -1,0 +1,91 @@
+"""The compiled evaluator equals scikit-fuzzy's ControlSystemSimulation.compute() (issue 4)."""
+
+import time
+
+import numpy as np
+import pytest
+from skfuzzy import control as ctrl
+
+from mission.control_config import ControllerConfig, FuzzyAxisConfig
+from mission.fuzzy import build_axis
+from mission.fuzzy_compiled import CompiledFuzzy
+
+# scikit-fuzzy 0.5.0 itself calls np.maximum with three positional arguments
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+CONFIGS = {
+    "pitch-default": ("pitch", ControllerConfig().pitch),
+    "yaw-default": ("yaw", ControllerConfig().yaw),
+    "narrow-odd": (
+        "pitch",
+        FuzzyAxisConfig.model_validate(
+            {
+                "input1": {"limit": 1.5, "sigma": 0.2, "points": 77},
+                "input2": {"limit": 3.0, "sigma": 1.5, "points": 51},
+                "output": {"limit": 0.4, "sigma": 0.05, "points": 333},
+            }
+        ),
+    ),
+}
+
+
+def _inputs(c: CompiledFuzzy, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    x1 = rng.uniform(-1.6, 1.6, n) * c.u1[-1]
+    x2 = rng.uniform(-1.6, 1.6, n) * c.u2[-1]
+    # the universes' edges, the centres and far outside
+    edges1 = np.array([c.u1[0], c.u1[-1], 0.0, 10 * c.u1[-1], -10 * c.u1[-1], c.u1[-1] / 2])
+    edges2 = np.array([c.u2[-1], c.u2[0], 0.0, -10 * c.u2[-1], 10 * c.u2[-1], c.u2[0] / 2])
+    return np.concatenate([x1, edges1]), np.concatenate([x2, edges2])
+
+
+@pytest.mark.parametrize("key", list(CONFIGS))
+def test_equals_skfuzzy(key):
+    name, cfg = CONFIGS[key]
+    axis = build_axis(name, cfg)
+    c = CompiledFuzzy(axis)
+    x1, x2 = _inputs(c, 120, seed=7)
+    sim = axis.simulation()
+    ref = np.array([axis.compute(a, b, sim) for a, b in zip(x1, x2, strict=True)])
+    scalar = np.array([c.evaluate(a, b) for a, b in zip(x1, x2, strict=True)])
+    batch = c.evaluate_batch(x1, x2)
+    assert np.max(np.abs(scalar - ref)) <= 1e-9
+    assert np.max(np.abs(batch - ref)) <= 1e-9
+    full = c.evaluate_full(x1[0], x2[0])
+    assert full.output == pytest.approx(ref[0], abs=1e-9)
+
+
+def test_rule_strengths_equal_skfuzzy_aggregate_firing():
+    axis = build_axis("pitch", ControllerConfig().pitch)
+    c = CompiledFuzzy(axis)
+    for a, b in [(-1.5, 0.3), (3.9, -8.0), (7.0, 12.0)]:
+        # a caching simulation keeps its per-rule state after compute() (cache=False clears it)
+        sim = ctrl.ControlSystemSimulation(axis.system, clip_to_bounds=True)
+        sim.input["input1"] = a
+        sim.input["input2"] = b
+        sim.compute()
+        expect = np.array([float(r.aggregate_firing[sim]) for r in axis.rules])
+        got = c.evaluate_full(a, b).firing
+        assert np.max(np.abs(got - expect)) <= 1e-12
+
+
+def test_much_faster_than_skfuzzy():
+    """The full >= 500x figure is bench/fuzzy.py's; here a margin that holds on a busy machine."""
+    axis = build_axis("pitch", ControllerConfig().pitch)
+    c = CompiledFuzzy(axis)
+    sim = axis.simulation()
+    t0 = time.perf_counter()
+    for k in range(20):
+        axis.compute(0.1 * k, -0.2 * k, sim)
+    t_sk = (time.perf_counter() - t0) / 20
+    t0 = time.perf_counter()
+    for k in range(2000):
+        c.evaluate(0.001 * k, -0.002 * k)
+    t_c = (time.perf_counter() - t0) / 2000
+    assert t_sk / t_c >= 100, (t_sk, t_c)
+
+
+def test_non_finite_input_is_an_error():
+    c = CompiledFuzzy(build_axis("pitch", ControllerConfig().pitch))
+    with pytest.raises(ValueError, match="finite"):
+        c.evaluate(float("nan"), 0.0)
