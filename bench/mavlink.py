@@ -1,0 +1,189 @@
+"""Benchmark of the firmware's MAVLink edge.
+
+1. Real time: p99 delay from a SET_ATTITUDE_TARGET datagram leaving a client process to the
+   physics step that first uses it (target: one physics step + 1 ms). The client runs in its own
+   process (no shared GIL) and stamps each setpoint's send time on CLOCK_MONOTONIC, which is
+   system-wide on Linux; the setpoint's time_boot_ms carries a sequence number (PX4 ignores it).
+2. Lockstep: wall cost per simulated second of the sim + a client answering every 50 Hz tick,
+   against the bare World stepping alone; ratio = (lockstep - bare) / bare.
+
+Last line: JSON {"p99_setpoint_latency_ms": ..., "lockstep_overhead_ratio": ...}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import threading
+import time
+
+import numpy as np
+
+
+def _rt_client(port_q, result_q, n: int, rate: float):
+    from autopilot.probe import Probe
+
+    p = Probe()
+    port_q.put(p.port)
+    assert p.wait("HEARTBEAT", 10.0) is not None
+    sent = {}
+    q = [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]
+    next_t = time.monotonic()
+    for seq in range(1, n + 1):
+        next_t += 1.0 / rate
+        while time.monotonic() < next_t:
+            p.recv(max(0.0, next_t - time.monotonic()))
+        sent[seq] = time.monotonic()
+        p.attitude_target(q, 0.38, time_boot_ms=seq)
+    p.recv(0.2)
+    result_q.put(sent)
+    p.close()
+
+
+def _lockstep_client(port_q, ticks: int):
+    from autopilot.probe import Probe
+
+    drone, rover = Probe(), Probe()
+    port_q.put((drone.port, rover.port))
+    marks = {1: -1, 2: -1}
+    k = 0
+    while k <= ticks:
+        for sysid, probe in ((1, drone), (2, rover)):
+            for m in probe.recv(0.0005):
+                if m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == 20 * k:
+                    marks[sysid] = k
+        if marks[1] == k and marks[2] == k:
+            drone.attitude_target([1, 0, 0, 0], 0.38, time_boot_ms=20 * k)
+            rover.position_target(x=1.0, y=0.0, time_boot_ms=20 * k)
+            k += 1
+    drone.close()
+    rover.close()
+
+
+def _sink_ports(n):
+    from autopilot.probe import Probe
+
+    return [Probe() for _ in range(n)]
+
+
+def realtime_latency(seconds: float) -> dict:
+    from autopilot.simulator import Simulator
+    from sim.params import WorldParams
+
+    ctx = mp.get_context("spawn")
+    port_q, result_q = ctx.Queue(), ctx.Queue()
+    n = int(seconds * 50)
+    proc = ctx.Process(target=_rt_client, args=(port_q, result_q, n, 50.0))
+    proc.start()
+    port = port_q.get(timeout=30)
+    sinks = _sink_ports(3)
+    sim = Simulator(
+        WorldParams(),
+        drone_ports=(port, sinks[0].port),
+        rover_ports=(sinks[1].port, sinks[2].port),
+        trace_setpoints=True,
+        record_truth=False,
+    )
+    sim.drone.commander.request_arm(0.0, True, force=True)
+    sim.drone._on_arm_change(True)
+    stop = threading.Event()
+    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
+    th.start()
+    sent = result_q.get(timeout=seconds + 60)
+    stop.set()
+    th.join(5)
+    proc.join(10)
+    used = {seq: t for seq, t in sim.trace}
+    delays = np.array([used[s] - t for s, t in sent.items() if s in used]) * 1e3
+    sim.close()
+    for s in sinks:
+        s.close()
+    return {
+        "setpoints": len(sent),
+        "used": int(delays.size),
+        "p50_ms": float(np.percentile(delays, 50)),
+        "p99_ms": float(np.percentile(delays, 99)),
+        "max_ms": float(delays.max()),
+        "physics_step_ms": 1000.0 * sim.dt,
+    }
+
+
+def lockstep_overhead(sim_seconds: float) -> dict:
+    from autopilot.simulator import Simulator
+    from sim.params import WorldParams
+    from sim.world import World
+
+    wp = WorldParams()
+    w = World(wp)
+    steps = int(round(sim_seconds * wp.physics_hz))
+    w.set_rotor_speeds(np.full(4, 124.5))
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        w.step()
+        w.state()
+    bare = time.perf_counter() - t0
+    w.close()
+
+    ctx = mp.get_context("spawn")
+    port_q = ctx.Queue()
+    ticks = int(round(sim_seconds * 50))
+    proc = ctx.Process(target=_lockstep_client, args=(port_q, ticks))
+    proc.start()
+    dport, rport = port_q.get(timeout=30)
+    sinks = _sink_ports(2)
+    sim = Simulator(
+        wp,
+        control_hz=50,
+        lockstep=True,
+        drone_ports=(dport, sinks[0].port),
+        rover_ports=(rport, sinks[1].port),
+        record_truth=False,
+    )
+    t0 = time.perf_counter()
+    sim.run(duration=sim_seconds)
+    lock = time.perf_counter() - t0
+    proc.join(10)
+    timeouts = sim.lockstep_timeouts
+    sim.close()
+    for s in sinks:
+        s.close()
+    return {
+        "bare_s_per_sim_s": bare / sim_seconds,
+        "lockstep_s_per_sim_s": lock / sim_seconds,
+        "ratio": (lock - bare) / bare,
+        "timeouts": timeouts,
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=10.0, help="real-time run length [s]")
+    ap.add_argument("--sim-seconds", type=float, default=10.0, help="lockstep run length [s]")
+    args = ap.parse_args(argv)
+    rt = realtime_latency(args.seconds)
+    print(
+        f"real time: {rt['used']}/{rt['setpoints']} setpoints used; delay p50 "
+        f"{rt['p50_ms']:.2f} ms, p99 {rt['p99_ms']:.2f} ms, max {rt['max_ms']:.2f} ms; "
+        f"target one step + 1 ms = {rt['physics_step_ms'] + 1:.2f} ms"
+    )
+    ls = lockstep_overhead(args.sim_seconds)
+    print(
+        f"lockstep 50 Hz: bare world {1e3 * ls['bare_s_per_sim_s']:.1f} ms per sim s, with "
+        f"MAVLink exchange {1e3 * ls['lockstep_s_per_sim_s']:.1f} ms per sim s "
+        f"(timeouts {ls['timeouts']})"
+    )
+    print(
+        json.dumps(
+            {
+                "p99_setpoint_latency_ms": round(rt["p99_ms"], 3),
+                "lockstep_overhead_ratio": round(ls["ratio"], 3),
+            }
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
