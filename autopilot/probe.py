@@ -37,6 +37,8 @@ class Probe:
             self.mav.signing.secret_key = signing_key
             self.mav.signing.sign_outgoing = True
             self.mav.signing.timestamp = int((time.time() - 1420070400) * 1e5)
+            # the probe only checks what the vehicle accepts; it reads everything it is sent
+            self.mav.signing.allow_unsigned_callback = lambda _mav, _msg_id: True
         self.backlog: list = []
 
     def recv(self, timeout: float = 0.0) -> list:
