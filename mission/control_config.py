@@ -54,7 +54,10 @@ def _pitch_default() -> FuzzyAxisConfig:
     # input1 = F_x^m - T_x^eq [N], input2 = dF_x^m/dt [N/s], output theta^f [rad]
     return FuzzyAxisConfig(
         input1=FuzzyVariableConfig(limit=4.0),
-        input2=FuzzyVariableConfig(limit=10.0),
+        # Tuned in closed loop (paper-fuzzy, lockstep): with +-10 N/s the rate input hardly
+        # fires (the pendulum swing of the drone on its tether changes F_x by ~0.5 N/s) and the
+        # swing stays undamped at 57-76 deg; +-1 N/s damps it within one period.
+        input2=FuzzyVariableConfig(limit=1.0),
         output=FuzzyVariableConfig(limit=0.15),
     )
 

@@ -67,9 +67,10 @@ def test_pitch_signs(psi):
     assert softer.theta_f > 0.02
     # a fast-growing pull (NL) with input 1 Z gives NM: leaning back before the error builds;
     # Table 1's row NM gives Z there, so a moderate growth alone does not move the drone
-    growing = c.step(inputs(T_EQ_H, rate_h=[-10.0, 0, 0], psi=psi), 0.02)
-    assert growing.in2_pitch == pytest.approx(-10.0) and growing.theta_f < -0.02
-    moderate = c.step(inputs(T_EQ_H, rate_h=[-5.0, 0, 0], psi=psi), 0.02)
+    nl = -ControllerConfig().pitch.input2.limit  # centre of NL; NM sits at half of it
+    growing = c.step(inputs(T_EQ_H, rate_h=[nl, 0, 0], psi=psi), 0.02)
+    assert growing.in2_pitch == pytest.approx(nl) and growing.theta_f < -0.02
+    moderate = c.step(inputs(T_EQ_H, rate_h=[nl / 2, 0, 0], psi=psi), 0.02)
     assert abs(moderate.theta_f) < 1e-9
     # negative feedback in the force balance: too far -> net pull towards the rover, and back
     for cmd, df, sign in ((harder, -1.5, -1), (softer, 1.5, 1)):
@@ -214,9 +215,8 @@ def test_closed_loop_tension_returns_to_equilibrium():
 def test_closed_loop_nose_turns_away_from_the_rover():
     d = 5.0 + T_EQ / 20.0
     r0 = [d * math.cos(ALPHA), 0.0, d * math.sin(ALPHA)]
-    log = _fly(
-        ControllerConfig(explain=False), r0, math.radians(35.0)
-    )  # nose 35 deg off the tether line
+    # nose 35 deg off the tether line
+    log = _fly(ControllerConfig(explain=False), r0, math.radians(35.0))
     assert abs(log[0, 2]) > math.radians(30)
     assert np.all(np.abs(log[-250:, 2]) < math.radians(5.0)), np.degrees(log[-250:, 2]).max()
     assert np.all(np.abs(log[-250:, 0] - T_EQ) < 0.5)

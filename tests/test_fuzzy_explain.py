@@ -18,9 +18,9 @@ def pitch():
 
 
 def test_expl_shape_and_numbers(pitch):
-    r = pitch.evaluate_full(-1.5, 0.3)
-    e = ex.explain(pitch, r, (-1.5, 0.3))
-    assert e["inputs"] == [-1.5, 0.3]
+    r = pitch.evaluate_full(-1.5, 0.03)
+    e = ex.explain(pitch, r, (-1.5, 0.03))
+    assert e["inputs"] == [-1.5, 0.03]
     assert list(e["memberships"]["input1"]) == list(TERMS)
     # Gaussian NM at -2 with the default width (neighbours cross at 0.5)
     sigma = ControllerConfig().pitch.input1.width()
@@ -38,7 +38,7 @@ def test_expl_shape_and_numbers(pitch):
     assert len(strengths) == 3 and strengths == sorted(strengths, reverse=True)
     assert strengths[0] == pytest.approx(grid.max())
     assert e["top_rules"][0]["rule"] == "IF input1 is NM AND input2 is Z THEN output is NM"
-    assert e["output"] == pytest.approx(pitch.evaluate(-1.5, 0.3), abs=1e-12)
+    assert e["output"] == pytest.approx(pitch.evaluate(-1.5, 0.03), abs=1e-12)
     assert e["output"] < 0 and e["output_term"] == "NM"
     json.dumps(e)  # serialisable for explain.jsonl
 
