@@ -18,6 +18,7 @@ import os
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -251,6 +252,7 @@ def render_video(
     chunks = [frames[i : i + CHUNK] for i in range(0, len(frames), CHUNK)]
     started = time.perf_counter()
     renderer = "?"
+    pool = None
     bar = _progress(progress, len(frames))
     try:
         if workers == 1:
@@ -258,8 +260,13 @@ def render_video(
             results = map(_render_chunk, chunks)
             pool = None
         else:
-            pool = mp.get_context("spawn").Pool(workers, _init_worker, (scene, width, height))
-            results = pool.imap(_render_chunk, chunks)
+            # spawn: a fresh interpreter per worker, no pybullet state inherited; an executor
+            # (not mp.Pool) so a worker that dies raises BrokenProcessPool instead of hanging
+            pool = ProcessPoolExecutor(
+                workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                initargs=(scene, width, height),
+            )  # fmt: skip
+            results = pool.map(_render_chunk, chunks)
         for images, used in results:
             renderer = used
             for raw in images:
@@ -268,10 +275,9 @@ def render_video(
                     w.write(img)
             if bar is not None:
                 bar[0].advance(bar[1], len(images))
-        if pool is not None:
-            pool.close()
-            pool.join()
     finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
         if workers == 1 and _SCENE is not None:
             _SCENE.close()
         if bar is not None:
