@@ -16,10 +16,14 @@
   k_m = 0.025 m * k_f (a typical drag-to-thrust ratio; the paper gives none);
   max rotor speed 200 rad/s: max thrust 35.2 N, a thrust-to-weight ratio of 3.6.
   The inertial frame is the link frame so LINK_FRAME forces are at body coordinates.
+  The tether is attached at the centre of mass, as in the paper's model (Eq. 9 and 10 carry no
+  tether moment): 3 cm below it, the pull made a 0.05 N m pitching moment that the paper's PD
+  attitude law (Eq. 30-32, no integrator) left as a 0.03 rad pitch error, and the settled tether
+  angle fell from 70 to 66 deg in closed loop. The Crazyflie variant keeps its real offset.
 -->
 <robot name="tetherkite_quadrotor">
   <properties arm="0.12" kf="2.2e-4" km="5.5e-6" max_rotor_speed="200.0"
-              drag_coefficient="1.0" frontal_area="0.05" tether_attach_z="-0.03"/>
+              drag_coefficient="1.0" frontal_area="0.05" tether_attach_z="0.0"/>
   <link name="base_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
