@@ -204,19 +204,62 @@ def random_message(rng: np.random.Generator, classes=MESSAGE_CLASSES):
     return cls(*values)
 
 
+ORDER_CLASSES = [
+    c for c in MESSAGE_CLASSES if c.id in COMMAND_TYPES | RETARGET_TYPES
+]  # built field by field so that make_safe can read and re-address them
+_CRC_TABLE = []
+for _b in range(256):
+    _t = _b
+    for _ in range(8):
+        _t = (_t >> 1) ^ 0x8408 if _t & 1 else _t >> 1
+    _CRC_TABLE.append(_t)
+
+
+def x25(data: bytes) -> int:
+    """MAVLink's CRC-16/MCRF4XX (pymavlink's x25crc), table-driven: the bulk's hot loop."""
+    crc = 0xFFFF
+    for b in data:
+        crc = (crc >> 8) ^ _CRC_TABLE[(crc ^ b) & 0xFF]
+    return crc
+
+
+def raw_frame(rng: np.random.Generator, cls, r: bytes) -> bytes:
+    """A MAVLink 2 frame of message `cls` whose payload is random bytes (so every field holds a
+    random bit pattern of its type), zero-truncated as MAVLink 2 senders do, with a valid CRC."""
+    size = cls.unpacker.size
+    payload = rng.bytes(size).rstrip(b"\0") or b"\0"
+    if r[1] < 64:  # a quarter keep the full length, some trailing zero fields included
+        payload = payload.ljust(size, b"\0")
+    mid = cls.id
+    header = bytes([0xFD, len(payload), 0, 0, r[2], r[3], r[4], mid & 0xFF, (mid >> 8) & 0xFF,
+                    mid >> 16])  # fmt: skip
+    body = header + payload
+    crc = x25(body[1:] + bytes([cls.crc_extra]))
+    return body + struct.pack("<H", crc)
+
+
 def bulk_inputs(rng: np.random.Generator, n: int, safe: bool = True, classes=MESSAGE_CLASSES):
-    """n datagrams: 80 % structure-aware (random message, field values, source, mutation),
-    20 % plain random bytes (a third of them starting with the MAVLink 2 magic 0xFD)."""
+    """n datagrams: 80 % structure-aware (a random message of `classes` with random field
+    values, source and mutation), 20 % plain random bytes (a third of them starting with the
+    MAVLink 2 magic 0xFD). Orders (COMMAND_*, SET_MODE, PARAM_SET) go through pymavlink's own
+    classes so that `make_safe` can re-address them; the rest is packed from random payloads."""
     out = []
+    orders = [c for c in classes if c in ORDER_CLASSES]
+    others = [c for c in classes if c not in ORDER_CLASSES]
+    p_order = len(orders) / len(classes)
     for _ in range(n):
         u = rng.random()
         if u < 0.8:
-            msg = make_safe(random_message(rng, classes), safe)
             kind = MUTATIONS[int(rng.integers(len(MUTATIONS)))]
-            src = rng.integers(0, 256, 3)
-            out.append(
-                pack_message(msg, int(src[0]), int(src[1]), int(src[2]), kind, rng.bytes(16))
-            )
+            r = rng.bytes(16)
+            if rng.random() < p_order or not others:
+                msg = make_safe(random_message(rng, orders), safe)
+                out.append(pack_message(msg, r[2], r[3], r[4], kind, r))
+            else:
+                cls = others[int(rng.integers(len(others)))]
+                if kind == "v1_frame":
+                    kind = "intact"
+                out.append(mutate(raw_frame(rng, cls, r), kind, r, cls.crc_extra))
         else:
             data = rng.bytes(int(rng.integers(1, 300)))
             if u < 0.8 + 0.2 / 3:
@@ -281,3 +324,15 @@ def test_bulk_is_deterministic_from_the_seed():
     b = bulk_inputs(np.random.default_rng(5), 300)
     c = bulk_inputs(np.random.default_rng(6), 300)
     assert a == b and a != c
+
+
+def test_raw_frames_are_accepted_by_pymavlink_as_the_drawn_message():
+    rng = np.random.default_rng(14)
+    others = [c for c in MESSAGE_CLASSES if c not in ORDER_CLASSES]
+    parsed = 0
+    for k in range(3000):
+        cls = others[k % len(others)]
+        got = _parse(raw_frame(rng, cls, rng.bytes(16)))
+        assert len(got) == 1 and got[0].get_msgId() == cls.id
+        parsed += 1
+    assert parsed == 3000

@@ -1,0 +1,178 @@
+"""MAVLink 2 signing on the running simulator (issue 7): with a key, unsigned or wrongly signed
+orders (arm, setpoints) are refused and counted, signed ones obeyed; a stranger without the key
+can neither lock the signed client out nor take its telemetry, nor grow the vehicle's memory.
+
+The last three are known to fail today (strict xfail, so a fix turns them into failures that ask
+for the marker to go): pymavlink 2.4.50's `check_signature` stores a stream's timestamp *before*
+it has checked the signature, and `UdpLink.receive` follows the source of any good message,
+unsigned heartbeats included. See docs/faults.md, "Known faults".
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import threading
+import time
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from autopilot.params import AutopilotParams
+from autopilot.probe import Probe
+from autopilot.simulator import Simulator
+
+pytestmark = pytest.mark.timeout(60)
+
+KEY = bytes.fromhex("a5" * 32)
+OTHER_KEY = bytes.fromhex("5a" * 32)
+ARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
+Q_LEVEL_EAST = [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]  # yaw 90 deg NED
+
+
+@pytest.fixture
+def signed_sim():
+    from sim.params import WorldParams
+
+    probes = [Probe(signing_key=KEY) for _ in range(4)]
+    sim = Simulator(
+        WorldParams(seed=11),
+        AutopilotParams(),
+        drone_ports=(probes[0].port, probes[1].port),
+        rover_ports=(probes[2].port, probes[3].port),
+        signing_key=KEY,
+        record_truth=False,
+    )
+    stop = threading.Event()
+    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
+    th.start()
+    assert probes[0].wait("HEARTBEAT", 3.0) is not None
+    yield sim, probes[0]
+    stop.set()
+    th.join(5)
+    sim.close()
+    for p in probes:
+        p.close()
+
+
+def _client(sim: Simulator, key: bytes | None) -> Probe:
+    """A ground client writing to the drone's offboard socket (signed with `key`, or not)."""
+    c = Probe(signing_key=key)
+    c.peer = sim.drone.links[0].local_address
+    return c
+
+
+def _forged(msg, sysid: int, compid: int, link_id: int, timestamp: int) -> bytes:
+    """`msg` framed as signed by (link_id, sysid, compid) with `timestamp`, signature garbage."""
+
+    class _Sink:
+        def write(self, _b):
+            pass
+
+    mav = mavlink2.MAVLink(_Sink(), srcSystem=sysid, srcComponent=compid)
+    frame = bytearray(msg.pack(mav))
+    frame[2] |= mavlink2.MAVLINK_IFLAG_SIGNED
+    body = frame[:-2]
+    crc = mavlink2.x25crc(body[1:])
+    crc.accumulate(struct.pack("B", msg.crc_extra))
+    return (
+        bytes(body)
+        + struct.pack("<H", crc.crc)
+        + bytes([link_id])[:1]
+        + (timestamp.to_bytes(6, "little") + b"\x00" * 6)
+    )
+
+
+def _rejected(sim: Simulator) -> int:
+    return sum(lk.rejected_unsigned for lk in sim.drone.links)
+
+
+def test_unsigned_arm_and_setpoint_are_refused_and_counted(signed_sim):
+    sim, _ = signed_sim
+    stranger = _client(sim, None)
+    try:
+        r0 = _rejected(sim)
+        assert stranger.command(1, ARM, 1, timeout=0.7) is None  # no answer to an unsigned order
+        assert not sim.drone.commander.armed
+        for k in range(20):
+            stranger.attitude_target(Q_LEVEL_EAST, 0.5, time_boot_ms=k)
+            time.sleep(0.01)
+        time.sleep(0.1)
+        assert sim.drone.setpoint is None, "an unsigned setpoint was taken"
+        assert _rejected(sim) - r0 == 21
+    finally:
+        stranger.close()
+
+
+def test_wrongly_signed_arm_is_refused(signed_sim):
+    sim, _ = signed_sim
+    impostor = _client(sim, OTHER_KEY)
+    try:
+        assert impostor.command(1, ARM, 1, timeout=0.7) is None
+        assert not sim.drone.commander.armed
+        assert sim.drone.links[0].mav.signing.badsig_count >= 1
+    finally:
+        impostor.close()
+
+
+def test_signed_arm_and_setpoint_are_obeyed(signed_sim):
+    sim, drone = signed_sim
+    ack = drone.command(1, ARM, 1)
+    assert ack is not None and ack.result == mavlink2.MAV_RESULT_ACCEPTED
+    assert sim.drone.commander.armed
+    drone.attitude_target(Q_LEVEL_EAST, 0.5, time_boot_ms=1234)
+    deadline = time.monotonic() + 1.0
+    while sim.drone.setpoint is None and time.monotonic() < deadline:
+        drone.recv(0.01)
+    assert sim.drone.setpoint is not None and sim.drone.setpoint.time_boot_ms == 1234
+    assert _rejected(sim) == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="pymavlink check_signature stores the stream timestamp before the signature check",
+)
+def test_a_forged_future_timestamp_does_not_lock_out_the_signed_client(signed_sim):
+    sim, drone = signed_sim
+    attacker = _client(sim, None)
+    try:
+        hb = mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
+        # the signed client's own stream key (link 0, sysid 255, compid 190), time at the maximum
+        attacker.sock.sendto(_forged(hb, 255, 190, 0, 2**48 - 1), attacker.peer)
+        time.sleep(0.1)
+        ack = drone.command(1, ARM, 1)
+        assert ack is not None and ack.result == mavlink2.MAV_RESULT_ACCEPTED
+    finally:
+        attacker.close()
+
+
+@pytest.mark.xfail(strict=True, reason="UdpLink follows the source of unsigned heartbeats")
+def test_an_unsigned_stranger_cannot_take_the_telemetry(signed_sim):
+    sim, drone = signed_sim
+    stranger = _client(sim, None)
+    try:
+        stranger.send(mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+        time.sleep(0.1)
+        drone.recv(0.0)
+        assert drone.wait("HEARTBEAT", 2.5) is not None, "telemetry went to the stranger"
+    finally:
+        stranger.close()
+
+
+@pytest.mark.xfail(strict=True, reason="pymavlink keeps a timestamp per forged stream key")
+def test_forged_signatures_from_many_sources_do_not_grow_the_stream_table(signed_sim):
+    sim, _ = signed_sim
+    attacker = _client(sim, None)
+    try:
+        hb = mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
+        now = int((time.time() - 1420070400) * 1e5)
+        for i in range(3000):
+            attacker.sock.sendto(_forged(hb, i % 256, i // 256, 7, now), attacker.peer)
+            if i % 200 == 0:
+                time.sleep(0.01)
+        time.sleep(0.3)
+        table = sim.drone.links[0].mav.signing.stream_timestamps
+        # only streams that proved the key may be remembered: here, none
+        assert len(table) <= 1, f"{len(table)} stream keys kept from forged frames"
+    finally:
+        attacker.close()
