@@ -92,6 +92,9 @@ class AdaptiveConfig(_Strict):
     rate [1/s] so that it can follow a time-varying wind; 0 is the paper's law (Eq. 22).
     ``observer`` "paper" integrates Eq. 22; "momentum" (past the paper) estimates the wind from the
     drone's momentum balance m dv/dt = thrust + F^m + F_w with bandwidth ``observer_bandwidth``.
+    Unset, it is "paper" for kind "adaptive" and "momentum" for kind "fuzzy-adaptive". Eq. 22
+    integrates the velocity error, so its estimate is Gamma times the drone's displacement
+    relative to the rover's reference: it settles where the motion stops, not at the wind force.
     """
 
     k_t_theta: float = 0.01
@@ -100,7 +103,7 @@ class AdaptiveConfig(_Strict):
     Gamma: tuple[float, float, float] = (0.22, 1.0, 0.0)
     k_o: float = Field(default=1.0, ge=0.0)
     leakage: float = Field(default=0.0, ge=0.0)
-    observer: Literal["paper", "momentum"] = "paper"
+    observer: Literal["paper", "momentum"] | None = None
     observer_bandwidth: float = Field(default=2.0, gt=0.0, description="rad/s")
     estimate_limit: float = Field(default=20.0, gt=0.0, description="|F_w| clamp per axis, N")
     accel_filter_tau: float = Field(

@@ -114,6 +114,22 @@ class _Base:
         )
         self._last: AttitudeCommand | None = None
 
+    def wind_equilibrium(self, wind_h) -> tuple[float, float, float]:
+        """Eq. 4-7 with a wind force: (theta^eq, phi^eq, F^eq) holding T^eq against wind_h (H).
+
+        The thrust must supply A = -T^eq - F_w + m g e_z; with the Z-X-Y rotation of Eq. 3 at
+        psi = 0 its direction is (sin theta, -cos theta sin phi, cos theta cos phi).
+        """
+        w = np.asarray(wind_h, dtype=float)
+        a = -self.T_eq_h - w + np.array([0.0, 0.0, self.m * self.g])
+        force = float(np.linalg.norm(a))
+        theta = math.asin(a[0] / force)
+        phi = math.atan2(-a[1], a[2])
+        # a configured theta_eq (the experiment's 0.07 rad) shifts the wind-free value
+        theta += self.theta_eq - equilibrium_pitch(self.cfg.T_eq, self.cfg.alpha_eq, self.m, self.g)
+        lim = self.cfg.max_tilt
+        return theta, min(max(phi, -lim), lim), force
+
     def _yaw(self, psi: float, psi_f: float) -> tuple[float | None, float | None]:
         if self.cfg.yaw_mode == "rate":
             r = self.cfg.max_yaw_rate
@@ -137,8 +153,8 @@ class _Base:
         return force * paper_rotation(phi, theta, psi)[:, 2]
 
 
-def _make_wind_estimator(cfg: ControllerConfig, m: float):
-    if cfg.adaptive.observer == "momentum":
+def _make_wind_estimator(cfg: ControllerConfig, m: float, default: str):
+    if (cfg.adaptive.observer or default) == "momentum":
         return adaptive.MomentumWindObserver(cfg.adaptive, m)
     return adaptive.AdaptiveWindEstimator(cfg.adaptive)
 
@@ -146,17 +162,21 @@ def _make_wind_estimator(cfg: ControllerConfig, m: float):
 class FuzzyController(_Base):
     """§5.1: theta^d = theta^eq + func1(F_x^m - T_x^eq, dF_x^m/dt), psi from func2 (Eq. 11-14).
 
-    With ``wind=True`` ("fuzzy-adaptive", past the paper) the wind estimate corrects the inputs:
-    the equilibrium pitch and thrust of Eq. 6-7 are taken with the estimated wind in the force
-    balance (A = -T^eq - F_w_hat), and the yaw inputs use F_y^m + F_w_hat,y, so that the nose
-    points away from the sum of tether and wind forces, the thrust opposing both.
+    With ``wind=True`` ("fuzzy-adaptive", past the paper) the wind estimate corrects the
+    equilibrium the fuzzy rules work around: Eq. 4-7 are solved with the estimated wind in the
+    force balance, A = -T^eq - F_w_hat + m g e_z (heading frame), giving theta^eq, a roll
+    phi^d that puts the lateral thrust against the lateral wind, and the collective |A|. The fuzzy
+    inputs stay the tether's (input 1 still measures the tension error against T^eq), so the
+    nose keeps pointing away from the rover even when the wind outweighs the tether; turning the
+    nose against the sum of tether and wind instead flips it towards the rover once the wind
+    exceeds T^eq cos a (1.37 N here), where Table 1's pitch sense no longer holds.
     """
 
     def __init__(self, cfg: ControllerConfig, drone_mass: float, g: float = 9.81, wind=False):
         super().__init__(cfg, drone_mass, g)
         self.pitch_fz = CompiledFuzzy(build_axis("pitch", cfg.pitch))
         self.yaw_fz = CompiledFuzzy(build_axis("yaw", cfg.yaw))
-        self.wind = _make_wind_estimator(cfg, drone_mass) if wind else None
+        self.wind = _make_wind_estimator(cfg, drone_mass, "momentum") if wind else None
 
     def _wind_update(self, inp: ControlInputs, dt: float) -> np.ndarray:
         if isinstance(self.wind, adaptive.MomentumWindObserver):
@@ -171,21 +191,11 @@ class FuzzyController(_Base):
         f_h = to_heading(inp.force, psi)
         df_h = to_heading(inp.force_rate, psi)
         wind_w = self._wind_update(inp, dt) if self.wind is not None else None
-        theta_eq, thrust = self.theta_eq, self.F_eq
-        lateral = f_h[1]
+        theta_eq, roll, thrust = self.theta_eq, 0.0, self.F_eq
         if wind_w is not None:
-            w_h = to_heading(wind_w, psi)
-            a_x = -self.T_eq_h[0] - w_h[0]
-            a_z = -self.T_eq_h[2] + self.m * self.g - w_h[2]
-            theta_eq = (
-                self.theta_eq
-                + math.atan2(a_x, a_z)
-                - math.atan2(-self.T_eq_h[0], -self.T_eq_h[2] + self.m * self.g)
-            )
-            thrust = math.hypot(a_x, a_z)
-            lateral = f_h[1] + w_h[1]
+            theta_eq, roll, thrust = self.wind_equilibrium(to_heading(wind_w, psi))
         in1p, in2p = f_h[0] - self.T_eq_h[0], df_h[0]
-        in1y, in2y = -lateral, -df_h[1]
+        in1y, in2y = -f_h[1], -df_h[1]
         expl = None
         if self.cfg.explain:
             rp = self.pitch_fz.evaluate_full(in1p, in2p)
@@ -200,7 +210,7 @@ class FuzzyController(_Base):
             psi_f = self.yaw_fz.evaluate(in1y, in2y)
         yaw, yaw_rate = self._yaw(psi, psi_f)
         cmd = AttitudeCommand(
-            roll=0.0,
+            roll=roll,
             pitch=self._pitch(theta_eq, theta_f),
             yaw=yaw,
             yaw_rate=yaw_rate,
@@ -229,7 +239,7 @@ class AdaptiveController(_Base):
     def __init__(self, cfg: ControllerConfig, drone_mass: float, g: float = 9.81):
         super().__init__(cfg, drone_mass, g)
         self.a = cfg.adaptive
-        self.wind = _make_wind_estimator(cfg, drone_mass)
+        self.wind = _make_wind_estimator(cfg, drone_mass, "paper")
         self.drone_acc = adaptive.LowPassDerivative(self.a.accel_filter_tau)
         self.T_eq_tether_h = -self.T_eq_h
 

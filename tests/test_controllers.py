@@ -133,16 +133,34 @@ def test_adaptive_controller_signs():
 
 
 def test_fuzzy_adaptive_corrects_with_the_wind():
-    cfg = ControllerConfig(kind="fuzzy-adaptive")
+    from mission.adaptive import AdaptiveWindEstimator, MomentumWindObserver
+
+    assert isinstance(
+        make_controller(ControllerConfig(kind="fuzzy-adaptive"), M, G).wind, MomentumWindObserver
+    )
+    assert isinstance(
+        make_controller(ControllerConfig(kind="adaptive"), M, G).wind, AdaptiveWindEstimator
+    )
+    # Eq. 22 with Gamma = 0 holds the estimate set below for this check
+    cfg = ControllerConfig(
+        kind="fuzzy-adaptive", adaptive={"observer": "paper", "Gamma": (0, 0, 0)}
+    )
     c = make_controller(cfg, M, G)
     c.wind.F_w_hat = np.array([3.0, 0.0, 0.0])  # a wind pushing the drone away from the rover
-    c.wind.gamma = np.zeros(3)  # hold it for this check
     cmd = c.step(inputs(T_EQ_H), 0.02)
     a_x, a_z = T_EQ * math.cos(ALPHA) - 3.0, T_EQ * math.sin(ALPHA) + M * G
     assert cmd.theta_eq == pytest.approx(math.atan2(a_x, a_z))
     assert cmd.thrust_force == pytest.approx(math.hypot(a_x, a_z))
-    c.wind.F_w_hat = np.array([0.0, 2.0, 0.0])  # pushing to the left: turn right, against it
-    assert c.step(inputs(T_EQ_H), 0.02).yaw_rate < 0
+    assert cmd.roll == 0.0 and abs(cmd.yaw_rate) < 1e-9
+    # thrust + tether at T^eq + wind balance exactly (Eq. 4-5 with the wind)
+    thrust = cmd.thrust_force * paper_rotation(cmd.roll, cmd.theta_eq, 0.0)[:, 2]
+    assert np.allclose(thrust + T_EQ_H + [3.0, 0, 0] - [0, 0, M * G], 0.0, atol=1e-9)
+    # pushed to the left: roll so the thrust leans right, against the wind; heading unchanged
+    c.wind.F_w_hat = np.array([0.0, 2.0, 0.0])
+    cmd = c.step(inputs(T_EQ_H), 0.02)
+    assert cmd.roll > 0 and abs(cmd.yaw_rate) < 1e-9
+    thrust = cmd.thrust_force * paper_rotation(cmd.roll, cmd.theta_eq, 0.0)[:, 2]
+    assert np.allclose(thrust + T_EQ_H + [0, 2.0, 0] - [0, 0, M * G], 0.0, atol=1e-9)
 
 
 def test_bad_inputs_name_the_field():
@@ -158,7 +176,7 @@ def test_bad_inputs_name_the_field():
         make_controller(ControllerConfig(), 0.0)
 
 
-def _fly(cfg, r0, psi0, seconds=30.0, dt=0.02, substeps=10):
+def _fly(cfg, r0, psi0, seconds=30.0, dt=0.02, substeps=10, wind=(0.0, 0.0, 0.0), wind_on=4.0):
     """Point-mass drone, rover fixed at the origin, tether K = 20 N/m, C = 1 N s/m, l = 5 m."""
     K, C, l = 20.0, 1.0, 5.0
     ctl = make_controller(cfg, M, G)
@@ -173,7 +191,8 @@ def _fly(cfg, r0, psi0, seconds=30.0, dt=0.02, substeps=10):
         t = max(0.0, K * stretch + C * float(v @ u)) if stretch > 0 else 0.0
         return -t * u, t
 
-    for _ in range(int(seconds / dt)):
+    for k in range(int(seconds / dt)):
+        w = np.asarray(wind, float) if k * dt >= wind_on else np.zeros(3)
         f, tension = tether(r, v)
         rate = np.zeros(3) if prev_f is None else (f - prev_f) / dt
         prev_f = f
@@ -185,17 +204,20 @@ def _fly(cfg, r0, psi0, seconds=30.0, dt=0.02, substeps=10):
         )
         for _ in range(substeps):
             f, _ = tether(r, v)
-            thrust = cmd.thrust_force * paper_rotation(0.0, cmd.pitch, psi)[:, 2]
-            acc = (thrust + f - 0.05 * v) / M - [0.0, 0.0, G]  # a little air drag
+            thrust = cmd.thrust_force * paper_rotation(cmd.roll, cmd.pitch, psi)[:, 2]
+            acc = (thrust + f + w - 0.05 * v) / M - [0.0, 0.0, G]  # a little air drag
             v = v + acc * dt / substeps
             r = r + v * dt / substeps
         psi += cmd.yaw_rate * dt
         away = math.atan2(r[1], r[0])
+        est = cmd.wind_estimate if cmd.wind_estimate is not None else np.full(3, np.nan)
         log.append(
             (
                 tension,
                 math.atan2(r[2], math.hypot(r[0], r[1])),
                 math.remainder(psi - away, 2 * math.pi),
+                *est[:2],
+                r[2],
             )
         )
     return np.array(log)
@@ -220,3 +242,20 @@ def test_closed_loop_nose_turns_away_from_the_rover():
     assert abs(log[0, 2]) > math.radians(30)
     assert np.all(np.abs(log[-250:, 2]) < math.radians(5.0)), np.degrees(log[-250:, 2]).max()
     assert np.all(np.abs(log[-250:, 0] - T_EQ) < 0.5)
+
+
+def test_closed_loop_fuzzy_adaptive_holds_the_paper_wind():
+    """§6.1's wind, 6 N along X_W and 1 N along Y_W from t = 4 s, on the combined controller."""
+    d = 5.0 + T_EQ / 20.0
+    r0 = [d * math.cos(ALPHA), 0.0, d * math.sin(ALPHA)]
+    cfg = ControllerConfig(kind="fuzzy-adaptive", explain=False)
+    log = _fly(cfg, r0, 0.0, seconds=25.0, wind=(6.0, 1.0, 0.0))
+    onset = int(4.0 / 0.02)
+    within = onset + int(15.0 / 0.02)
+    assert np.all(np.abs(log[within:, 3] - 6.0) < 0.6) and np.all(
+        np.abs(log[within:, 4] - 1.0) < 0.3
+    )
+    tail = log[-250:]
+    assert np.all(np.abs(tail[:, 0] - T_EQ) < 0.5)
+    assert np.all(np.abs(np.degrees(tail[:, 1]) - 70.0) < 5.0)
+    assert np.all(log[:, 5] > 2.0)  # never near the ground
