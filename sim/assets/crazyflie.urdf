@@ -9,7 +9,7 @@
 -->
 <robot name="tetherkite_crazyflie">
   <properties arm="0.0397" kf="2.88e-8" km="7.24e-10" max_rotor_speed="2270.0"
-              drag_coefficient="1.0" frontal_area="0.0025" tether_attach_z="-0.01"/>
+              drag_coefficient="1.0" frontal_area="0.0025" tether_attach_z="0.0"/>
   <link name="base_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>

@@ -19,7 +19,8 @@
   The tether is attached at the centre of mass, as in the paper's model (Eq. 9 and 10 carry no
   tether moment): 3 cm below it, the pull made a 0.05 N m pitching moment that the paper's PD
   attitude law (Eq. 30-32, no integrator) left as a 0.03 rad pitch error, and the settled tether
-  angle fell from 70 to 66 deg in closed loop. The Crazyflie variant keeps its real offset.
+  angle fell from 70 to 66 deg in closed loop. (The Crazyflie variant is attached the same way:
+  1 cm below its centre, the 0.08 N pull tipped it over under the same PD law.)
 -->
 <robot name="tetherkite_quadrotor">
   <properties arm="0.12" kf="2.2e-4" km="5.5e-6" max_rotor_speed="200.0"
