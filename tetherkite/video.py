@@ -179,9 +179,15 @@ _SCENE = None
 _CONF: dict[str, Any] = {}
 
 
-def _init_worker(scene_conf: dict[str, Any], width: int, height: int) -> None:
+def _init_worker(scene_conf: dict[str, Any], width: int, height: int, quiet: bool = False) -> None:
     global _SCENE, _CONF
     from tetherkite.video_scene import Scene
+
+    if quiet:
+        # pybullet's C code prints its EGL banner on fd 1; keep the parent's terminal clean
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
 
     _CONF = scene_conf
     _SCENE = Scene(
@@ -264,7 +270,7 @@ def render_video(
             # (not mp.Pool) so a worker that dies raises BrokenProcessPool instead of hanging
             pool = ProcessPoolExecutor(
                 workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                initargs=(scene, width, height),
+                initargs=(scene, width, height, True),
             )  # fmt: skip
             results = pool.map(_render_chunk, chunks)
         for images, used in results:
