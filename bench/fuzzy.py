@@ -1,8 +1,9 @@
 """Benchmark: scikit-fuzzy's ControlSystemSimulation.compute() against the compiled evaluator.
 
 Both evaluate the pitch rule base (the default `[controller]` config) on the same random inputs,
-a quarter of them outside the universes (scikit-fuzzy clips them), one call per input as the
-controller makes them at each tick. Last line (issue 4, item 4):
+uniform over 1.5 times each universe, so that 56 % of the pairs have an input outside it
+(scikit-fuzzy clips them); one call per input, as the controller makes them at each tick.
+Last line (issue 4, item 4):
 
     {"skfuzzy_us": ..., "compiled_us": ..., "speedup": ..., "max_abs_error": ...}
 

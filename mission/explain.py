@@ -72,9 +72,9 @@ WORDS: dict[str, dict[str, dict[str, str]]] = {
 }
 
 
-def _dominant(mu: np.ndarray, terms: list[str]) -> tuple[str, float]:
-    k = int(np.argmax(mu))
-    return terms[k], float(mu[k])
+def _dominant(mu: list[float], terms: list[str]) -> tuple[str, float]:
+    k = max(range(len(mu)), key=mu.__getitem__)
+    return terms[k], mu[k]
 
 
 def sentence(axis: str, t1: str, d1: float, t2: str, d2: float, out_term: str) -> str:
@@ -106,20 +106,21 @@ def explain(compiled: CompiledFuzzy, result: FuzzyResult, raw_inputs=None, top: 
         }
         for r in order
     ]
-    out_mu = np.array([np.interp(result.output, compiled.uo, mf) for mf in compiled.mfo])
+    out_mu = compiled._interp_rows(compiled.uo, compiled.mfo, np.array(result.output)).tolist()
     out_term, _ = _dominant(out_mu, compiled.out_terms)
-    t1, d1 = _dominant(result.mu1, compiled.terms1)
-    t2, d2 = _dominant(result.mu2, compiled.terms2)
+    mu1, mu2 = result.mu1.tolist(), result.mu2.tolist()
+    t1, d1 = _dominant(mu1, compiled.terms1)
+    t2, d2 = _dominant(mu2, compiled.terms2)
     x = result.inputs if raw_inputs is None else tuple(float(v) for v in raw_inputs)
     return {
         "inputs": [float(x[0]), float(x[1])],
         "memberships": {
-            "input1": {t: float(m) for t, m in zip(compiled.terms1, result.mu1, strict=True)},
-            "input2": {t: float(m) for t, m in zip(compiled.terms2, result.mu2, strict=True)},
+            "input1": dict(zip(compiled.terms1, mu1, strict=True)),
+            "input2": dict(zip(compiled.terms2, mu2, strict=True)),
         },
         "activation": activation.tolist(),
         "top_rules": top_rules,
-        "output_sets": {t: float(c) for t, c in zip(compiled.out_terms, result.cuts, strict=True)},
+        "output_sets": dict(zip(compiled.out_terms, result.cuts.tolist(), strict=True)),
         "output_term": out_term,
         "output": float(result.output),
         "sentence": sentence(axis, t1, d1, t2, d2, out_term),

@@ -184,7 +184,11 @@ class CompiledFuzzy:
         firing, used_cuts = self._scalar.cuts(mu1, mu2)
         cuts = np.zeros(len(self.out_terms))
         cuts[self.used_out] = used_cuts
-        return FuzzyResult((a, b), mu1, mu2, firing, cuts, self.evaluate(a, b))
+        if self._scalar.unimodal:
+            out = self._scalar.centroid(used_cuts)
+        else:
+            out = float(self.evaluate_batch([a], [b])[0])
+        return FuzzyResult((a, b), mu1, mu2, firing, cuts, out)
 
 
 def compile_axis(axis: FuzzyAxis) -> CompiledFuzzy:
