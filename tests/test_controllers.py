@@ -179,7 +179,7 @@ def test_bad_inputs_name_the_field():
 def _fly(cfg, r0, psi0, seconds=30.0, dt=0.02, substeps=10, wind=(0.0, 0.0, 0.0), wind_on=4.0):
     """Point-mass drone, rover fixed at the origin, tether K = 20 N/m, C = 1 N s/m, l = 5 m."""
     K, C, l = 20.0, 1.0, 5.0
-    ctl = make_controller(cfg, M, G)
+    ctl = make_controller(cfg, M, G) if isinstance(cfg, ControllerConfig) else cfg
     r, v, psi = np.array(r0, float), np.zeros(3), psi0
     prev_f = None
     log = []
@@ -259,3 +259,17 @@ def test_closed_loop_fuzzy_adaptive_holds_the_paper_wind():
     assert np.all(np.abs(tail[:, 0] - T_EQ) < 0.5)
     assert np.all(np.abs(np.degrees(tail[:, 1]) - 70.0) < 5.0)
     assert np.all(log[:, 5] > 2.0)  # never near the ground
+
+
+def test_closed_loop_literal_yaw_sign_is_unstable():
+    """The negative control: Table 1 fed +F_y^m (the force on the drone, read literally) makes
+    the nose-away heading unstable: a 10 deg error grows into a widening swing (with the sign
+    used, 35 deg dies out, above)."""
+    d = 5.0 + T_EQ / 20.0
+    r0 = [d * math.cos(ALPHA), 0.0, d * math.sin(ALPHA)]
+    ctl = FuzzyController(ControllerConfig(explain=False), M, G)
+    evaluate = ctl.yaw_fz.evaluate
+    ctl.yaw_fz.evaluate = lambda x1, x2: evaluate(-x1, -x2)
+    log = _fly(ctl, r0, math.radians(10.0), seconds=30.0)
+    first, last = np.abs(log[:500, 2]).max(), np.abs(log[-500:, 2]).max()
+    assert last > math.radians(15.0) and last > 1.5 * first
