@@ -34,18 +34,9 @@ LABELS = {
 
 def plot_membership_functions(name: str, cfg: FuzzyAxisConfig, path: Path) -> Path:
     """Fig. 2: the five Gaussian MFs of both inputs and the output of one axis."""
-    axis = build_axis(name, cfg)
     fig, axes = plt.subplots(3, 1, figsize=(7, 8), constrained_layout=True)
-    for ax, var, label in zip(
-        axes, (axis.input1, axis.input2, axis.output), LABELS[name], strict=True
-    ):
-        for term in var.terms.values():
-            ax.plot(var.universe, term.mf, label=term.label)
-        ax.set_xlabel(label)
-        ax.set_ylabel("membership")
-        ax.set_ylim(0.0, 1.05)
-        ax.grid(alpha=0.3)
-        ax.legend(ncol=5, fontsize=8, loc="upper center")
+    _draw_mfs(axes, name, cfg)
+    axes[1].set_ylabel("membership")
     fig.suptitle(f"Membership functions of the {name} force-feedback controller (Fig. 2)")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -91,3 +82,51 @@ def write_fuzzy_figures(cfg: ControllerConfig, out_dir: Path) -> list[Path]:
         files.append(plot_membership_functions(name, axis_cfg, out_dir / f"fuzzy_mf_{name}.png"))
         files.append(plot_control_surface(name, axis_cfg, out_dir / f"fuzzy_surface_{name}.png"))
     return files
+
+
+def _draw_mfs(axes, name: str, cfg: FuzzyAxisConfig) -> None:
+    axis = build_axis(name, cfg)
+    for ax, var, label in zip(
+        axes, (axis.input1, axis.input2, axis.output), LABELS[name], strict=True
+    ):
+        for term in var.terms.values():
+            ax.plot(var.universe, term.mf, label=term.label)
+        ax.set_xlabel(label, fontsize=9)
+        ax.set_ylim(0.0, 1.05)
+        ax.grid(alpha=0.3)
+    axes[0].set_title(f"{name} controller")
+    axes[0].legend(ncol=5, fontsize=7, loc="upper center")
+
+
+def plot_memberships(cfg: ControllerConfig, path: Path) -> Path:
+    """Fig. 2 for both axes of a run's controller in one PNG (pitch left, yaw right)."""
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), constrained_layout=True)
+    for col, name in enumerate(("pitch", "yaw")):
+        _draw_mfs(axes[:, col], name, getattr(cfg, name))
+    axes[1, 0].set_ylabel("membership")
+    fig.suptitle("Membership functions of the fuzzy force-feedback controllers (paper Fig. 2)")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_surface(cfg: ControllerConfig, path: Path, n: int = 41) -> Path:
+    """Fig. 3 for both axes of a run's controller in one PNG (pitch left, yaw right)."""
+    fig = plt.figure(figsize=(12, 5.5), constrained_layout=True)
+    for k, name in enumerate(("pitch", "yaw")):
+        g1, g2, y = control_surface(name, getattr(cfg, name), n)
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        ax.plot_surface(g1, g2, y, cmap="viridis", linewidth=0, antialiased=True)
+        l1, l2, lo = LABELS[name]
+        ax.set_xlabel(l1, fontsize=8)
+        ax.set_ylabel(l2, fontsize=8)
+        ax.set_zlabel(lo, fontsize=8)
+        ax.set_title(f"{name} controller")
+    fig.suptitle("Control surfaces of the fuzzy force-feedback controllers (paper Fig. 3)")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

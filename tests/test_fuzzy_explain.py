@@ -9,7 +9,12 @@ from mission import explain as ex
 from mission.control_config import TERMS, ControllerConfig
 from mission.fuzzy import build_axis
 from mission.fuzzy_compiled import CompiledFuzzy
-from mission.fuzzy_plots import control_surface, write_fuzzy_figures
+from mission.fuzzy_plots import (
+    control_surface,
+    plot_memberships,
+    plot_surface,
+    write_fuzzy_figures,
+)
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +90,9 @@ def test_cli_reads_a_controller_table(tmp_path, capsys):
 def test_figures_2_and_3(tmp_path):
     files = write_fuzzy_figures(ControllerConfig(), tmp_path)
     assert len(files) == 4
+    # the run folder's pair (tetherkite.plots calls these with the controller config)
+    files.append(plot_memberships(ControllerConfig(), tmp_path / "fig12_memberships.png"))
+    files.append(plot_surface(ControllerConfig(), tmp_path / "fig13_surface.png", n=11))
     for f in files:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
     g1, g2, y = control_surface("pitch", ControllerConfig().pitch, n=9)
