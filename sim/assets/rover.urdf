@@ -7,10 +7,14 @@
   The URDF masses (base 2.8 kg, wheels 0.08 kg each, caster 0.04 kg) add up to 3 kg, the paper's
   rover (§6.1); World rescales the base to RoverParams.mass (about 1 kg for the TurtleBot).
   wheel joints: 0 = left (+Y_B), 1 = right (-Y_B).
+
+  The tether anchor (the load cell) sits low, 6 cm above the wheel axle, straight above it: a
+  pull towards the caster at the old 16 cm height tipped the base onto the caster, unloaded the
+  wheels and let a 7 N pull drag the 3 kg rover backwards at 2 m/s in the paper's wind case.
 -->
 <robot name="tetherkite_rover">
   <properties wheel_radius="0.033" wheel_separation="0.160" anchor_x="0.0" anchor_y="0.0"
-              anchor_z="0.160"/>
+              anchor_z="0.060"/>
   <link name="base_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
