@@ -244,10 +244,15 @@ class OffboardMission:
                 PX4_SUB_LOITER,
             )
             interval_us = 1e6 / cfg.control_hz
+            streams = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
             for link in ("drone", "rover"):
-                for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+                for msg_id in streams:
                     self._command(
-                        f"interval {msg_id}", link, MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval_us
+                        f"interval {msg_id}",
+                        link,
+                        MAV_CMD_SET_MESSAGE_INTERVAL,
+                        msg_id,
+                        interval_us,
                     )
             sysid, compid = self._target("drone")
             self.links["drone"].send(

@@ -45,11 +45,6 @@ def _variant(tmp_path: Path, name: str, replace: dict[str, str]) -> Path:
     return path
 
 
-def _settled(truth, after: float):
-    t = truth["t"]
-    return t >= after
-
-
 def _check_paper_fuzzy(run: Path) -> dict[str, float]:
     truth = np.load(run / "truth.npz")
     t = truth["t"]
@@ -62,9 +57,10 @@ def _check_paper_fuzzy(run: Path) -> dict[str, float]:
     figures["rover_goal_error"] = float(np.hypot(*(rover[-1, :2] - goal)))
     assert figures["rover_goal_error"] <= 0.1
 
-    # The rover has stopped from some time on; the tension and angle settle after that.
+    # The rover has stopped from some time on (below 5 cm/s, as tetherkite.criteria reads it);
+    # the tension and angle settle after that.
     speed = np.linalg.norm(truth["rover_vel"][:, :2], axis=1)
-    moving = np.nonzero(speed > 0.02)[0]
+    moving = np.nonzero(speed > 0.05)[0]
     stop_t = float(t[moving[-1]]) if len(moving) else 0.0
     assert stop_t < t[-1] - 8.0, f"rover still moving at {stop_t:.1f} s of {t[-1]:.1f} s"
     settled = t >= stop_t + 5.0
@@ -85,7 +81,9 @@ def _check_paper_fuzzy(run: Path) -> dict[str, float]:
     figures["horizontal_distance"] = float(horiz[-1])
     figures["height"] = float(rel[-1, 2])
     assert abs(horiz[-1] - l_stretched * math.cos(ALPHA_D)) <= 0.1 * l_stretched * math.cos(ALPHA_D)
-    assert abs(rel[-1, 2] - l_stretched * math.sin(ALPHA_D)) <= 0.1 * l_stretched * math.sin(ALPHA_D)
+    assert abs(rel[-1, 2] - l_stretched * math.sin(ALPHA_D)) <= 0.1 * l_stretched * math.sin(
+        ALPHA_D
+    )
     assert np.linalg.norm(truth["drone_vel"][-1]) < 0.1
 
     # It never touches the ground.
