@@ -63,6 +63,8 @@ class CompiledFuzzy:
         self._compile_rules(axis.rules)
         self.lo = np.array([self.u1[0], self.u2[0]])
         self.hi = np.array([self.u1[-1], self.u2[-1]])
+        self._lo1, self._lo2 = float(self.u1[0]), float(self.u2[0])
+        self._hi1, self._hi2 = float(self.u1[-1]), float(self.u2[-1])
         self._scalar = _ScalarPath(self)
 
     def _compile_rules(self, rules: tuple[ctrl.Rule, ...]) -> None:
@@ -163,8 +165,8 @@ class CompiledFuzzy:
         return self._centroid(cuts)
 
     def _memberships(self, x1: float, x2: float) -> tuple[float, float, np.ndarray, np.ndarray]:
-        a = min(max(float(x1), self.lo[0]), self.hi[0])
-        b = min(max(float(x2), self.lo[1]), self.hi[1])
+        a = min(max(float(x1), self._lo1), self._hi1)
+        b = min(max(float(x2), self._lo2), self._hi2)
         if not (math.isfinite(a) and math.isfinite(b)):
             raise ValueError(f"{self.name}: inputs must be finite, got ({x1}, {x2})")
         mu1, mu2 = self._scalar.memberships(a, b)
@@ -174,9 +176,11 @@ class CompiledFuzzy:
         """Crisp output for one input pair."""
         if not self._scalar.unimodal:
             return float(self.evaluate_batch([x1], [x2])[0])
-        _, _, mu1, mu2 = self._memberships(x1, x2)
-        _, cuts = self._scalar.cuts(mu1, mu2)
-        return self._scalar.centroid(cuts)
+        a = min(max(float(x1), self._lo1), self._hi1)
+        b = min(max(float(x2), self._lo2), self._hi2)
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise ValueError(f"{self.name}: inputs must be finite, got ({x1}, {x2})")
+        return self._scalar.centroid(self._scalar.fast_cuts(a, b))
 
     def evaluate_full(self, x1: float, x2: float) -> FuzzyResult:
         """One evaluation keeping memberships, rule firings and cuts for explanations."""
@@ -211,6 +215,16 @@ class _ScalarPath:
         self.rule_order = order
         self.starts = np.searchsorted(c.rule_out[order], c.used_out)
         self.mfo = c.mfo[c.used_out]  # (K, M)
+        slot = {int(k): n for n, k in enumerate(c.used_out)}
+        self.rule_list = [
+            (int(r1), int(r2), slot[int(k)], float(w))
+            for r1, r2, k, w in zip(c.rule_in1, c.rule_in2, c.rule_out, c.rule_weight, strict=True)
+        ]
+        # (sampled MF, slope per interval) per input term, as lists for the per-tick path
+        slope1 = (np.diff(c.mf1, axis=1) / np.diff(c.u1)).tolist()
+        slope2 = (np.diff(c.mf2, axis=1) / np.diff(c.u2)).tolist()
+        self.rows1 = list(zip(c.mf1.tolist(), slope1, strict=True))
+        self.rows2 = list(zip(c.mf2.tolist(), slope2, strict=True))
         self.dmfo = np.diff(self.mfo, axis=1)
         self.du = np.diff(c.uo)
         # per-sample weights of the interval sums: area_i = du_i (y_i + y_i+1),
@@ -251,6 +265,22 @@ class _ScalarPath:
         c = self.c
         firing = np.fmin(mu2[c.rule_in2], mu1[c.rule_in1]) * c.rule_weight
         return firing, np.maximum.reduceat(firing[self.rule_order], self.starts)
+
+    def fast_cuts(self, a: float, b: float) -> np.ndarray:
+        """The used output terms' cuts for clipped inputs, in plain floats (no firing kept)."""
+        u1, u2 = self.u1_list, self.u2_list
+        i = min(max(bisect_right(u1, a) - 1, 0), len(u1) - 2)
+        j = min(max(bisect_right(u2, b) - 1, 0), len(u2) - 2)
+        d1, d2 = a - u1[i], b - u2[j]
+        mu1 = [m[i] + s[i] * d1 for m, s in self.rows1]
+        mu2 = [m[j] + s[j] * d2 for m, s in self.rows2]
+        cuts = [0.0] * len(self.mfo)
+        for r1, r2, k, w in self.rule_list:
+            f = mu1[r1] if mu1[r1] < mu2[r2] else mu2[r2]
+            f *= w
+            if f > cuts[k]:
+                cuts[k] = f
+        return np.array(cuts)
 
     def _crossings(self, cut: list[float]) -> list[tuple[float, int]]:
         """(x, interval index) of every point where a term's sampled MF meets its cut."""
