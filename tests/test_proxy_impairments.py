@@ -82,7 +82,8 @@ def test_loss_rate_matches_setting_within_binomial_bounds():
 
 def test_delay_and_uniform_jitter_distribution():
     # 20 ± 10 ms uniform: every datagram between 10 and 30 ms (plus scheduling lateness)
-    got, _ = _relay(Impairment(delay_ms=20.0, jitter_ms=10.0), 600, spacing_s=0.002)
+    imp = Impairment(delay_ms=20.0, jitter_ms=10.0, keep_order=False)
+    got, _ = _relay(imp, 600, spacing_s=0.002)
     assert len(got) == 600
     d_ms = np.array([(r - s) * 1000.0 for _, s, r in got])
     assert d_ms.min() >= 10.0 - 0.2, f"a datagram left early: {d_ms.min():.2f} ms"
@@ -96,10 +97,24 @@ def test_delay_and_uniform_jitter_distribution():
 
 
 def test_normal_jitter_standard_deviation():
-    got, _ = _relay(Impairment(delay_ms=30.0, jitter_ms=5.0, jitter_dist="normal"), 600, 0.002)
+    imp = Impairment(delay_ms=30.0, jitter_ms=5.0, jitter_dist="normal", keep_order=False)
+    got, _ = _relay(imp, 600, 0.002)
     d_ms = np.array([(r - s) * 1000.0 for _, s, r in got])
     assert abs(d_ms.mean() - 30.0) < 1.5, f"mean {d_ms.mean():.2f} ms"
     assert abs(d_ms.std() - 5.0) < 0.8, f"std {d_ms.std():.2f} ms"
+
+
+def test_jitter_keeps_order_by_default_and_only_varies_the_delay():
+    # 5 ms spacing, 20 +- 10 ms: without the order rule about a third would overtake
+    got, snap = _relay(Impairment(delay_ms=20.0, jitter_ms=10.0), 400, spacing_s=0.005)
+    seqs = [s for s, _, _ in got]
+    assert seqs == list(range(400)) and snap["forward"]["out_of_order"] == 0
+    d_ms = np.array([(r - s) * 1000.0 for _, s, r in got])
+    assert d_ms.min() >= 10.0 - 0.2
+    assert np.percentile(d_ms, 99) <= 30.0 + 3.0, f"p99 {np.percentile(d_ms, 99):.2f} ms"
+    # waiting for a later-drawn predecessor only ever adds delay: the mean is above 20 ms
+    assert 20.0 - 0.5 <= d_ms.mean() <= 26.0, f"mean {d_ms.mean():.2f} ms"
+    assert d_ms.std() > 3.0  # still jittered
 
 
 def test_duplication_rate_and_counters():

@@ -17,8 +17,10 @@ Per datagram, in this order:
 
 1. loss: dropped with probability `loss_pct / 100`;
 2. delay: departure = arrival + `delay_ms` + jitter, jitter uniform on ±`jitter_ms` or normal with
-   standard deviation `jitter_ms`; the total delay is clipped at 0. As with Linux netem, jitter
-   alone may reorder datagrams (counted as `out_of_order`);
+   standard deviation `jitter_ms`; the total delay is clipped at 0. With `keep_order` (default)
+   a datagram never departs before the one received before it (one radio link or serial line
+   does not reorder: jitter then varies the delay only); without it jitter alone reorders, as
+   Linux netem does (counted as `out_of_order`);
 3. duplication: with probability `dup_pct / 100` a copy departs right after the original;
 4. reordering: with probability `reorder_pct / 100` the datagram is held back one slot: it departs
    right after the next datagram of the same direction, or `reorder_hold_ms` after its own
@@ -72,6 +74,7 @@ class Impairment:
     dup_pct: float = 0.0
     reorder_pct: float = 0.0
     reorder_hold_ms: float = 100.0
+    keep_order: bool = True
 
     def __post_init__(self) -> None:
         for name in ("loss_pct", "dup_pct", "reorder_pct"):
@@ -171,6 +174,7 @@ class UdpProxy:
         self._order = itertools.count()
         self._arrivals = {d: itertools.count() for d in DIRECTIONS}
         self._last_sent_arrival = {d: -1 for d in DIRECTIONS}
+        self._last_due = {d: -math.inf for d in DIRECTIONS}
         self._held: dict[str, _Pending | None] = {d: None for d in DIRECTIONS}
         self._stop = threading.Event()
         self._lock = threading.Lock()
@@ -253,6 +257,9 @@ class UdpProxy:
                 counters.dropped += 1
                 return
             due = now + delay
+            if imp.keep_order:
+                due = max(due, self._last_due[direction])
+                self._last_due[direction] = due
             entry = self._push(direction, data, due, arrival)
             if u_dup * 100.0 < imp.dup_pct:
                 counters.duplicated += 1
@@ -334,8 +341,9 @@ to whichever address last wrote to LISTEN. Give --listen/--forward several times
 relay several links, e.g. the drone's and the rover's; each pair gets its own seeded streams.
 
 Impairment values are one number for both directions or FORWARD,REVERSE (e.g. --loss 10,0).
-Per datagram: loss, then delay+jitter (may reorder, as netem does), duplication, reordering
-(held back one slot). Counters are printed at exit (SIGINT/SIGTERM or --duration).
+Per datagram: loss, then delay+jitter (order kept unless --jitter-reorders, as netem does),
+duplication, reordering (held back one slot). Counters are printed at exit (SIGINT/SIGTERM or
+--duration).
 """
 
 
@@ -368,6 +376,11 @@ def build_parser() -> argparse.ArgumentParser:
     ):
         p.add_argument(f"--{name}", default="0", metavar="X[,Y]", help=text)
     p.add_argument("--jitter-dist", choices=("uniform", "normal"), default="uniform")
+    p.add_argument(
+        "--jitter-reorders",
+        action="store_true",
+        help="let jitter reorder datagrams (netem's behaviour); default keeps order",
+    )
     p.add_argument(
         "--reorder-hold",
         type=float,
@@ -405,6 +418,7 @@ def _impairments(args: argparse.Namespace) -> tuple[Impairment, Impairment]:
             dup_pct=vals["dup"][i],
             reorder_pct=vals["reorder"][i],
             reorder_hold_ms=args.reorder_hold,
+            keep_order=not args.jitter_reorders,
         )
 
     return one(0), one(1)
