@@ -29,7 +29,7 @@ class LoadCell:
         self.bias = np.asarray(params.bias, dtype=float)
         self.k = 0  # index of the next sampling instant
         self._t_prev = 0.0
-        self._f_prev: np.ndarray | None = None  # no step yet: hold the first force
+        self._f_prev = None  # force [N] at the last step (array or 3 floats); None: none yet
 
     def measure(self, true_force: np.ndarray) -> np.ndarray:
         """Bias, noise and quantisation on a true force [N]."""
@@ -45,13 +45,16 @@ class LoadCell:
         sample whose instant fell in (t_prev, t], if any (the latest, should there be two)."""
         sample = None
         if self._f_prev is None:
-            self._f_prev = np.array(true_force, dtype=float)
+            self._f_prev = true_force
+        # arrays only at a sampling instant: this runs every physics step
         while self.k / self.p.rate_hz <= t + 1e-12:
             ts = self.k / self.p.rate_hz
             span = t - self._t_prev
             w = 1.0 if span <= 0 else min(max((ts - self._t_prev) / span, 0.0), 1.0)
-            f = (1.0 - w) * self._f_prev + w * true_force
+            f = (1.0 - w) * np.asarray(self._f_prev, dtype=float) + w * np.asarray(
+                true_force, dtype=float
+            )
             sample = LoadCellSample(t=ts, force=self.measure(f))
             self.k += 1
-        self._t_prev, self._f_prev = t, np.array(true_force, dtype=float)
+        self._t_prev, self._f_prev = t, true_force
         return sample

@@ -96,7 +96,7 @@ class TetherParams(_Model):
     length: PositiveFloat = 5.0
     stiffness: PositiveFloat = 20.0
     damping: NonNegFloat = 1.0
-    segments: Annotated[int, Field(ge=1, le=200)] = 5
+    segments: Annotated[int, Field(ge=1, le=40)] = 5  # sim.tether.MAX_SEGMENTS
     mass_per_metre: PositiveFloat = 0.001  # kg/m: 5 g over 5 m, near the paper's mass-less tether
     drag_coefficient: NonNegFloat = 1.2  # C_d of the links' cross-flow drag (a cylinder); 0 = off
     diameter: PositiveFloat = 0.003  # m, for the drag area

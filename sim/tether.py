@@ -1,7 +1,8 @@
-"""The elastic tether: N rigid links joined by JOINT_POINT2POINT constraints, in series with a
-tension-only Kelvin-Voigt element at the rover's anchor.
+"""The elastic tether: one PyBullet multibody of N rigid links joined by free spherical joints,
+pinned to the drone by one JOINT_POINT2POINT constraint, in series with a tension-only
+Kelvin-Voigt element at the rover's anchor.
 
-Model (paper §6.1: K = 20 N/m, C = 1 N s/m, l = 5 m). A p2p chain is inextensible, so the
+Model (paper §6.1: K = 20 N/m, C = 1 N s/m, l = 5 m). The chain is inextensible, so the
 paper's elasticity lives in one element between the rover's anchor A and the chain's first end
 P_0, of rest length 0 (the chain carries the length l): with d = |P_0 - A| and u = (P_0 - A) / d,
 
@@ -18,19 +19,26 @@ is inextensible, and the term is on only while |D - A| > l (the tether is not sl
 the rate at the 1 kg drone instead of at the first link (a gram) keeps the explicit step stable
 (C dt / m_drone ~ 0.004, where C dt / m_0 would be ~ 4 and the lone link would blow up).
 
-Tension at the drone and along the chain, from each link's linear momentum balance over the step
-(maximal-coordinate bodies: v' = v + dt (F_applied + m g + F_contact + F_joints) / m exactly),
-walked from the known element force at the rover end: F_next,i = m_i (v'_i - v_i) / dt -
-F_prev,i - m_i g - F_drag,i - F_contact,i. No constraint-force API is used (``getConstraintState``
-answers for multibody constraints only).
+Why a multibody (reduced coordinates, Featherstone): its joints hold exactly, so the iterative
+solver has one chain constraint to satisfy (the pin at the drone) instead of N, and a chain of
+light links cannot stretch or diverge however long it is (a chain of N maximal-coordinate bodies
+and N p2p constraints stretched 12 % at N = 10 and diverged beyond). It also lets one
+``getLinkStates`` call read every link. The spherical joints' default motors are switched off
+(zero force) so the joints are free. Each link gets an isotropic inertia m s^2 / 12 (s the link
+length): a capsule's own inertia about its axis (~1e-8 kg m^2) would make the spin about it, which
+no tether has a use for, the stiffest mode of the system; and it has a floor that keeps the
+chain's zigzag mode stable under tension (``link_inertia``).
 
-Why N = 5 by default (``bench/physics.py``): the iterative solver leaves the chain a little
-compliant, and that compliance grows with N and with the drone-to-link mass ratio; the apparent
-stiffness of the whole tether measured end to end is within 1 % of K at N = 5 (1 g links) but
-about 12 % low at N = 10 and worse beyond, and N = 5 is also the cheapest.
+Tension at the drone and along the chain, from each link's linear momentum balance over the step
+(v' = v + dt (F_applied + m g + F_contact + F_joints) / m for the link's centre of mass),
+walked from the known element force at the rover end: F_next,i = m_i (v'_i - v_i) / dt -
+F_prev,i - m_i g - F_drag,i - F_contact,i. The ground contact query runs only while some part of
+the chain is within ``CONTACT_MARGIN`` of the ground (no force can act otherwise).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pybullet as p
@@ -39,10 +47,28 @@ from sim.params import TetherParams
 
 LINK_RADIUS = 0.005  # m, collision capsule of a link (touches the ground when slack)
 GROUP_CHAIN, GROUP_WORLD = 2, 1  # collision groups: chain links collide with the ground only
+#: m above LINK_RADIUS below which the chain's ground contacts are queried: a link higher than
+#: this would need to fall at > 24 m/s to reach the ground within one 240 Hz step.
+CONTACT_MARGIN = 0.1
+#: N, the tension up to which the chain's stiffest mode is integrated stably (``link_inertia``).
+STABLE_TENSION = 50.0
+#: the largest number of links: pybullet 3.2.7 moves at most 128 degrees of freedom of one
+#: multibody's state (43 links of 3 plus the base's 6 fit; 44 come back as NaN).
+MAX_SEGMENTS = 40
 
 
-def _rot(q) -> np.ndarray:
-    return np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+def link_inertia(m: float, seg: float, dt: float) -> float:
+    """Inertia [kg m^2] about each axis of a link of mass m and length s, for a step dt:
+    max(m s^2 / 12, T_s s dt^2), T_s = ``STABLE_TENSION``.
+
+    Why: under tension T the zigzag mode of the chain (neighbouring links turning opposite
+    ways) has omega^2 ~ T s / I; the integrator (semi-implicit Euler) diverges once
+    omega dt > 2, which with a rod's own inertia m s^2 / 12 happened at 16 N for N = 5 links of
+    1 g and at 3 N for N = 10 (measured). The floor keeps omega dt <= 1 up to T_s. It adds a
+    rotational inertia the tether swinging as a whole hardly feels (N I against the drone's
+    m l^2: 2e-4 of it at N = 20) and slows only how fast a slack link can pivot.
+    """
+    return max(m * seg * seg / 12.0, STABLE_TENSION * seg * dt * dt)
 
 
 def _quat_z_to(direction: np.ndarray) -> list[float]:
@@ -56,29 +82,55 @@ def _quat_z_to(direction: np.ndarray) -> list[float]:
     return (q / np.linalg.norm(q)).tolist()
 
 
+def z_axis(q) -> tuple[float, float, float]:
+    """Third column of the rotation matrix of a quaternion (x, y, z, w): the body's +z in the
+    world (plain floats: cheaper than ``getMatrixFromQuaternion`` plus a reshape)."""
+    x, y, z, w = q
+    return (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
 def chain_layout(a: np.ndarray, d: np.ndarray, length: float, n: int) -> np.ndarray:
-    """N + 1 joint points of a chain of total length l from a to d: straight (and stretched from
-    a) if |d - a| >= l, otherwise a V sagging below the middle, each half l / 2 long."""
+    """N + 1 joint points of a chain of N links of length s = l / N from a to d (the links are
+    exactly s long: the multibody's are rigid). Straight towards a if |d - a| >= l (the first end
+    P_0 then short of a: the element is stretched). Otherwise folded: the first and last
+    k = floor(N / 2) links at +-beta to the chord, a middle link along it if N is odd, with
+    2 k s cos(beta) + (N mod 2) s = |d - a|, the folds below the chord but not lower than
+    ``LINK_RADIUS`` + 5 cm above the ground (turned sideways as far as that needs and helps)."""
+    a, d = np.asarray(a, dtype=float), np.asarray(d, dtype=float)
     span = d - a
     dist = float(np.linalg.norm(span))
-    s = np.linspace(0.0, length, n + 1)
-    if dist >= length:
-        u = span / dist
-        return d - u * (length - s)[:, None]
-    mid = 0.5 * (a + d)
-    sag = np.sqrt(max((0.5 * length) ** 2 - (0.5 * dist) ** 2, 0.0))
-    kink = mid - np.array([0.0, 0.0, sag])
-    pts = []
-    for si in s:
-        if si <= 0.5 * length:
-            pts.append(a + (kink - a) * (si / (0.5 * length)))
-        else:
-            pts.append(kink + (d - kink) * ((si - 0.5 * length) / (0.5 * length)))
+    seg = length / n
+    k, odd = n // 2, n % 2
+    if dist >= length or k == 0:
+        u = span / dist if dist > 1e-9 else np.array([0.0, 0.0, 1.0])
+        return d - u * (length - seg * np.arange(n + 1))[:, None]
+    chord = span / dist if dist > 1e-9 else np.array([0.0, 0.0, 1.0])
+    side = np.cross(chord, [0.0, 0.0, 1.0])
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-9 else np.array([1.0, 0, 0])
+    down = np.array([0.0, 0.0, -1.0]) + chord[2] * chord  # -z less its part along the chord
+    down = down / np.linalg.norm(down) if np.linalg.norm(down) > 1e-9 else side
+    cos_b = min(max((dist - odd * seg) / (2 * k * seg), -1.0), 1.0)
+    sin_b = math.sqrt(1.0 - cos_b * cos_b)
+    reach = k * seg * cos_b  # along the chord from either end to its fold
+    low = min(a[2] + reach * chord[2], d[2] - reach * chord[2])
+    drop = k * seg * sin_b * -down[2]  # how far the folds hang below the chord, pointing down
+    z_min = LINK_RADIUS + 0.05
+    cos_phi = 1.0
+    if drop > 0 and low - drop < z_min:
+        cos_phi = min(max((low - z_min) / drop, 0.0), 1.0)
+    normal = cos_phi * down + math.sqrt(1.0 - cos_phi * cos_phi) * side
+    u1, u2 = cos_b * chord + sin_b * normal, cos_b * chord - sin_b * normal
+    dirs = [u1] * k + [chord] * odd + [u2] * k
+    pts = [a]
+    for u in dirs:
+        pts.append(pts[-1] + seg * u)
     return np.array(pts)
 
 
 class Tether:
-    """The chain's bodies and constraints in one pybullet client, and its force model."""
+    """The chain (one multibody) and its pin to the drone in one pybullet client, and its force
+    model. After each step ``after_step`` reads the chain once; ``points``, ``first_end``,
+    ``f_element``, ``f_drone`` and ``seg_tension`` come from that read."""
 
     def __init__(
         self,
@@ -94,117 +146,127 @@ class Tether:
         ground_id: int,
     ):
         self.cid, self.p, self.dt = cid, params, dt
-        self.n = params.segments
-        self.seg = params.length / self.n
-        self.m = params.mass_per_metre * self.seg
-        self.g = np.array([0.0, 0.0, -gravity])
+        self.n = n = params.segments
+        self.seg = seg = params.length / n
+        self.m = m = params.mass_per_metre * seg
+        self.g = gravity
         self.ground_id = ground_id
         self.drone_id = drone_id
-        self.m_total = self.m * self.n + drone_mass
-        pts = chain_layout(anchor, drone_attach, params.length, self.n)
-        shape = p.createCollisionShape(
-            p.GEOM_CAPSULE,
-            radius=LINK_RADIUS,
-            height=max(self.seg - 2 * LINK_RADIUS, 1e-4),
-            physicsClientId=cid,
+        self.m_total = m * n + drone_mass
+        pts = chain_layout(anchor, drone_attach, params.length, n)
+        cap = max(seg - 2 * LINK_RADIUS, 1e-4)
+        base_shape = p.createCollisionShape(
+            p.GEOM_CAPSULE, radius=LINK_RADIUS, height=cap, physicsClientId=cid
         )
-        self.links: list[int] = []
-        for i in range(self.n):
-            a, b = pts[i], pts[i + 1]
-            u = (b - a) / max(np.linalg.norm(b - a), 1e-9)
-            body = p.createMultiBody(
-                self.m,
-                shape,
-                -1,
-                basePosition=(0.5 * (a + b)).tolist(),
-                baseOrientation=_quat_z_to(u),
-                useMaximalCoordinates=True,
-                physicsClientId=cid,
-            )
-            p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
-            p.setCollisionFilterGroupMask(body, -1, GROUP_CHAIN, GROUP_WORLD, physicsClientId=cid)
-            self.links.append(body)
-        half = [0.0, 0.0, 0.5 * self.seg]
-        neg = [0.0, 0.0, -0.5 * self.seg]
-        for i in range(self.n - 1):
-            c = p.createConstraint(
-                self.links[i], -1, self.links[i + 1], -1, p.JOINT_POINT2POINT,
-                [0, 0, 0], half, neg, physicsClientId=cid,
-            )  # fmt: skip
-            p.changeConstraint(c, maxForce=1e4, physicsClientId=cid)
-        c = p.createConstraint(
-            self.links[-1], -1, drone_id, -1, p.JOINT_POINT2POINT,
-            [0, 0, 0], half, drone_attach_local.tolist(), physicsClientId=cid,
+        # a child link's frame sits at its joint (its rover-side end), its centre of mass half a
+        # link further on; its collision shape is placed in the link frame, so offset it too
+        link_shape = p.createCollisionShape(
+            p.GEOM_CAPSULE, radius=LINK_RADIUS, height=cap,
+            collisionFramePosition=[0.0, 0.0, 0.5 * seg], physicsClientId=cid,
         )  # fmt: skip
-        p.changeConstraint(c, maxForce=1e4, physicsClientId=cid)
+        quats = [_quat_z_to((pts[i + 1] - pts[i]) / seg) for i in range(n)]  # unit: exact links
+        # the layout's bend at each joint, the child's orientation relative to its parent, goes
+        # into the joint frames (resetJointStateMultiDof gives NaN beyond ~31 links in 3.2.7)
+        rel = [
+            p.multiplyTransforms(
+                [0, 0, 0], p.invertTransform([0, 0, 0], quats[j])[1], [0, 0, 0], quats[j + 1]
+            )[1]
+            for j in range(n - 1)
+        ]
+        k = n - 1
+        self.body = p.createMultiBody(
+            m, base_shape, -1,
+            basePosition=(0.5 * (pts[0] + pts[1])).tolist(), baseOrientation=quats[0],
+            linkMasses=[m] * k, linkCollisionShapeIndices=[link_shape] * k,
+            linkVisualShapeIndices=[-1] * k,
+            linkPositions=[[0.0, 0.0, 0.5 * seg]] + [[0.0, 0.0, seg]] * (k - 1) if k else [],
+            linkOrientations=rel,
+            linkInertialFramePositions=[[0.0, 0.0, 0.5 * seg]] * k,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * k,
+            linkParentIndices=list(range(k)), linkJointTypes=[p.JOINT_SPHERICAL] * k,
+            linkJointAxis=[[0, 0, 1]] * k, physicsClientId=cid,
+        )  # fmt: skip
+        body = self.body
+        inertia = [link_inertia(m, seg, dt)] * 3  # isotropic: see the module's docstring
+        for link in range(-1, k):
+            p.changeDynamics(body, link, localInertiaDiagonal=inertia, physicsClientId=cid)
+            p.setCollisionFilterGroupMask(body, link, GROUP_CHAIN, GROUP_WORLD, physicsClientId=cid)
+        p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
+        for j in range(k):
+            p.setJointMotorControlMultiDof(
+                body, j, p.POSITION_CONTROL, targetPosition=[0, 0, 0, 1],
+                targetVelocity=[0, 0, 0], positionGain=0, velocityGain=0, force=[0, 0, 0],
+                physicsClientId=cid,
+            )  # fmt: skip
+        self.pin = p.createConstraint(
+            body, k - 1, drone_id, -1, p.JOINT_POINT2POINT,
+            [0, 0, 0], [0.0, 0.0, 0.5 * seg], list(drone_attach_local), physicsClientId=cid,
+        )  # fmt: skip
+        p.changeConstraint(self.pin, maxForce=1e4, physicsClientId=cid)
+        self.links = [body]  # bodies of the chain (one multibody)
+        self._link_idx = list(range(k))
         self.drone_attach_local = drone_attach_local
-        self.v_prev = np.zeros((self.n, 3))
-        self.f_element = np.zeros(3)  # force of the element on the rover (world)
-        self.f_drone = np.zeros(3)  # force of the tether on the drone (world)
-        self.seg_tension = np.zeros(self.n)
-        self.drag = np.zeros((self.n, 3))
-        self.read_velocities()
+        self.f_element = (0.0, 0.0, 0.0)  # force of the element on the rover (world)
+        self.f_drone = (0.0, 0.0, 0.0)  # force of the tether on the drone (world)
+        self.seg_tension = [0.0] * n
+        self.drag = [(0.0, 0.0, 0.0)] * n
+        self._contact_depth = LINK_RADIUS + CONTACT_MARGIN
+        self.read()
 
-    # -- geometry -------------------------------------------------------------------------
-    def read_velocities(self) -> None:
-        for i, b in enumerate(self.links):
-            self.v_prev[i] = p.getBaseVelocity(b, physicsClientId=self.cid)[0]
+    # -- reading --------------------------------------------------------------------------
+    def read(self) -> None:
+        """One read of every link: centres ``com``, velocities ``vel``, axes ``axis``, joint
+        points ``joints`` (N + 1: P_0, the N - 1 joints, the drone-side end)."""
+        cid, body, h = self.cid, self.body, 0.5 * self.seg
+        pos, q = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+        v0, self._omega0 = p.getBaseVelocity(body, physicsClientId=cid)
+        com, vel, axis = [pos], [v0], [z_axis(q)]
+        joints = []
+        if self._link_idx:
+            for ls in p.getLinkStates(
+                body, self._link_idx, computeLinkVelocity=1, computeForwardKinematics=1,
+                physicsClientId=cid,
+            ):  # fmt: skip
+                com.append(ls[0])
+                axis.append(z_axis(ls[1]))
+                joints.append(ls[4])
+                vel.append(ls[6])
+        (x0, y0, z0), (ax, ay, az) = com[0], axis[0]
+        (xn, yn, zn), (bx, by, bz) = com[-1], axis[-1]
+        self.joints = [(x0 - h * ax, y0 - h * ay, z0 - h * az), *joints]
+        self.joints.append((xn + h * bx, yn + h * by, zn + h * bz))
+        self.com, self.vel, self.axis = com, vel, axis
 
     def first_end(self) -> tuple[tuple, tuple]:
-        """Position and velocity of the chain's rover end P_0 (plain tuples: hot path)."""
-        cid = self.cid
-        (x, y, z), q = p.getBasePositionAndOrientation(self.links[0], physicsClientId=cid)
-        (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(self.links[0], physicsClientId=cid)
-        m = p.getMatrixFromQuaternion(q)
-        h = -0.5 * self.seg
-        rx, ry, rz = m[2] * h, m[5] * h, m[8] * h
+        """Position and velocity of the chain's rover end P_0 (from the last read)."""
+        h = 0.5 * self.seg
+        (vx, vy, vz), (wx, wy, wz) = self.vel[0], self._omega0
+        ax, ay, az = self.axis[0]
+        rx, ry, rz = -h * ax, -h * ay, -h * az
         return (
-            (x + rx, y + ry, z + rz),
+            self.joints[0],
             (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx),
         )
 
-    def points(self, anchor: np.ndarray) -> np.ndarray:
-        """(N + 1, 3) joint points for rendering: the anchor-side end, the link joints (mean of
-        the two links' ends, they differ by the solver's error), the drone-side end."""
-        ends = []
-        for b in self.links:
-            pos, q = p.getBasePositionAndOrientation(b, physicsClientId=self.cid)
-            z = _rot(q)[:, 2] * (0.5 * self.seg)
-            ends.append((np.asarray(pos) - z, np.asarray(pos) + z))
-        pts = [ends[0][0]]
-        for i in range(self.n - 1):
-            pts.append(0.5 * (ends[i][1] + ends[i + 1][0]))
-        pts.append(ends[-1][1])
-        return np.array(pts)
+    def points(self, anchor=None) -> np.ndarray:
+        """(N + 1, 3) joint points for rendering: P_0, the joints, the drone-side end."""
+        return np.array(self.joints)
 
     # -- forces ---------------------------------------------------------------------------
-    def drone_end(self) -> tuple[tuple, tuple]:
-        """Position and velocity of the drone's attachment point D (plain tuples)."""
-        cid, r = self.cid, self.drone_attach_local
-        (x, y, z), q = p.getBasePositionAndOrientation(self.drone_id, physicsClientId=cid)
-        (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(self.drone_id, physicsClientId=cid)
-        m = p.getMatrixFromQuaternion(q)
-        rx = m[0] * r[0] + m[1] * r[1] + m[2] * r[2]
-        ry = m[3] * r[0] + m[4] * r[1] + m[5] * r[2]
-        rz = m[6] * r[0] + m[7] * r[1] + m[8] * r[2]
-        return (
-            (x + rx, y + ry, z + rz),
-            (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx),
-        )
-
-    def apply_element(self, rover_id: int, anchor, anchor_vel) -> None:
-        """Compute the Kelvin-Voigt force and apply it to the rover and the first link."""
-        p0 = self.first_end()[0]
+    def apply_element(self, rover_id: int, anchor, anchor_vel, drone_end) -> None:
+        """Compute the Kelvin-Voigt force and apply it to the rover and the first link.
+        ``drone_end``: position and velocity of the drone's attachment D (for the rate)."""
+        p0 = self.joints[0]
         dx, dy, dz = p0[0] - anchor[0], p0[1] - anchor[1], p0[2] - anchor[2]
-        dist = (dx * dx + dy * dy + dz * dz) ** 0.5
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         if dist < 1e-9:
-            self.f_element = np.zeros(3)
+            self.f_element = (0.0, 0.0, 0.0)
             return
         tension = self.p.stiffness * dist
         if self.p.damping > 0:
-            d, vd = self.drone_end()
+            d, vd = drone_end
             ex, ey, ez = d[0] - anchor[0], d[1] - anchor[1], d[2] - anchor[2]
-            span = (ex * ex + ey * ey + ez * ez) ** 0.5
+            span = math.sqrt(ex * ex + ey * ey + ez * ez)
             if span > self.p.length:
                 rate = (
                     (vd[0] - anchor_vel[0]) * ex
@@ -215,10 +277,10 @@ class Tether:
         tension = max(tension, 0.0)
         s = tension / dist
         f = (s * dx, s * dy, s * dz)
-        self.f_element = np.array(f)
+        self.f_element = f
         cid = self.cid
         p.applyExternalForce(
-            self.links[0], -1, (-f[0], -f[1], -f[2]), p0, p.WORLD_FRAME, physicsClientId=cid
+            self.body, -1, (-f[0], -f[1], -f[2]), p0, p.WORLD_FRAME, physicsClientId=cid
         )
         p.applyExternalForce(rover_id, -1, f, anchor, p.WORLD_FRAME, physicsClientId=cid)
 
@@ -227,46 +289,57 @@ class Tether:
         still air (``air_velocity`` None) too: it is what calms a light slack tether."""
         if self.p.drag_coefficient <= 0:
             return
-        cid = self.cid
+        cid, body = self.cid, self.body
         k = 0.5 * rho * self.p.drag_coefficient * self.p.diameter * self.seg
         ax_, ay_, az_ = (0.0, 0.0, 0.0) if air_velocity is None else tuple(air_velocity)
-        for i, b in enumerate(self.links):
-            pos, q = p.getBasePositionAndOrientation(b, physicsClientId=cid)
-            m = p.getMatrixFromQuaternion(q)
-            v = self.v_prev[i]
+        drag = self.drag
+        for i, (v, (ux, uy, uz), pos) in enumerate(zip(self.vel, self.axis, self.com, strict=True)):
             rx, ry, rz = ax_ - v[0], ay_ - v[1], az_ - v[2]
-            along = rx * m[2] + ry * m[5] + rz * m[8]
-            nx, ny, nz = rx - along * m[2], ry - along * m[5], rz - along * m[8]
-            s = k * (nx * nx + ny * ny + nz * nz) ** 0.5
+            along = rx * ux + ry * uy + rz * uz
+            nx, ny, nz = rx - along * ux, ry - along * uy, rz - along * uz
+            s = k * math.sqrt(nx * nx + ny * ny + nz * nz)
             f = (s * nx, s * ny, s * nz)
-            self.drag[i] = f
-            p.applyExternalForce(b, -1, f, pos, p.WORLD_FRAME, physicsClientId=cid)
+            drag[i] = f
+            p.applyExternalForce(body, i - 1, f, pos, p.WORLD_FRAME, physicsClientId=cid)
+
+    def _contact_forces(self) -> dict[int, tuple[float, float, float]]:
+        """Ground contact force on each touching link (index 0..N-1), if any part is low."""
+        if min(j[2] for j in self.joints) > self._contact_depth:
+            return {}
+        contact: dict[int, tuple[float, float, float]] = {}
+        for cp in p.getContactPoints(
+            bodyA=self.ground_id, bodyB=self.body, physicsClientId=self.cid
+        ):
+            # the plane is body A: the force on the link (body B) is minus the one on A
+            n, fn = cp[7], cp[9]
+            l1, f1, l2, f2 = cp[11], cp[10], cp[13], cp[12]
+            fx = n[0] * fn + f1 * l1[0] + f2 * l2[0]
+            fy = n[1] * fn + f1 * l1[1] + f2 * l2[1]
+            fz = n[2] * fn + f1 * l1[2] + f2 * l2[2]
+            i = cp[4] + 1
+            cx, cy, cz = contact.get(i, (0.0, 0.0, 0.0))
+            contact[i] = (cx - fx, cy - fy, cz - fz)
+        return contact
 
     def after_step(self) -> None:
-        """Walk the momentum balance from the rover end: segment tensions, force on drone."""
-        cid, m, inv_dt = self.cid, self.m, 1.0 / self.dt
-        contact = {}
-        for cp in p.getContactPoints(bodyA=self.ground_id, physicsClientId=cid):
-            # the plane is body A: the force on the link (body B) is minus the one on A
-            fn = np.asarray(cp[7]) * cp[9]
-            fn += cp[10] * np.asarray(cp[11]) + cp[12] * np.asarray(cp[13])
-            contact[cp[2]] = contact.get(cp[2], 0.0) - fn
-        fpx, fpy, fpz = -self.f_element  # force on link 0 from the element
-        gz = self.g[2] * m
-        drag = self.drag
-        for i, b in enumerate(self.links):
-            v = p.getBaseVelocity(b, physicsClientId=cid)[0]
-            vp = self.v_prev[i]
-            fx = m * (v[0] - vp[0]) * inv_dt - fpx - drag[i, 0]
-            fy = m * (v[1] - vp[1]) * inv_dt - fpy - drag[i, 1]
-            fz = m * (v[2] - vp[2]) * inv_dt - fpz - gz - drag[i, 2]
-            if b in contact:
-                fx, fy, fz = fx - contact[b][0], fy - contact[b][1], fz - contact[b][2]
-            mat = p.getMatrixFromQuaternion(
-                p.getBasePositionAndOrientation(b, physicsClientId=cid)[1]
-            )
-            ax, ay, az = mat[2], mat[5], mat[8]
-            self.seg_tension[i] = 0.5 * ((fx - fpx) * ax + (fy - fpy) * ay + (fz - fpz) * az)
-            self.v_prev[i] = v
+        """Read the chain; walk the momentum balance from the rover end: segment tensions, the
+        force on the drone."""
+        v_prev = self.vel
+        self.read()
+        m, inv_dt = self.m, 1.0 / self.dt
+        contact = self._contact_forces()
+        fpx, fpy, fpz = self.f_element  # minus the force on link 0 from the element
+        fpx, fpy, fpz = -fpx, -fpy, -fpz
+        gz = -self.g * m
+        seg_t = self.seg_tension
+        rows = zip(self.vel, v_prev, self.axis, self.drag, strict=True)
+        for i, (v, vp, (ax, ay, az), dr) in enumerate(rows):
+            fx = m * (v[0] - vp[0]) * inv_dt - fpx - dr[0]
+            fy = m * (v[1] - vp[1]) * inv_dt - fpy - dr[1]
+            fz = m * (v[2] - vp[2]) * inv_dt - fpz - gz - dr[2]
+            if i in contact:
+                c = contact[i]
+                fx, fy, fz = fx - c[0], fy - c[1], fz - c[2]
+            seg_t[i] = 0.5 * ((fx - fpx) * ax + (fy - fpy) * ay + (fz - fpz) * az)
             fpx, fpy, fpz = -fx, -fy, -fz
-        self.f_drone = np.array((fpx, fpy, fpz))  # = -(force on the last link from the drone)
+        self.f_drone = (fpx, fpy, fpz)  # = -(force on the last link from the drone)

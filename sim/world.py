@@ -7,10 +7,14 @@ rover's load cell (``sim.loadcell``). ``step()`` advances 1 / physics_hz s with 
 set; ``state()`` returns a ``WorldState``. Frames: world ENU (Z up), bodies FLU.
 
 Rotors (paper Eq. 10, "+" layout, ``rotor_positions``): thrust f_i = k_f w_i^2 along +Z_B at rotor
-i, applied in LINK_FRAME (the drone's inertial frame is its link frame, so body coordinates);
-the summed yaw moment k_m (w_0^2 - w_1^2 + w_2^2 - w_3^2) about +Z_B is rotated to the world
-frame here and applied with WORLD_FRAME (pybullet's LINK_FRAME external torque on a base is
-not reliable across versions). Optional first-order rotor lag (``rotor_time_constant``).
+i, and the yaw moment k_m (w_0^2 - w_1^2 + w_2^2 - w_3^2) about +Z_B; the whole wrench goes in as
+LINK_FRAME forces (the drone's inertial frame is its link frame, so body coordinates; pybullet's
+LINK_FRAME external torque on a base is not reliable across versions, so the yaw moment is a
+couple of forces). Optional first-order rotor lag (``rotor_time_constant``).
+
+Cost (``bench/physics.py``): one step reads each vehicle once before the step (forces) and
+``state()`` once after it, the chain with one batched call (``sim.tether``), and sends motor
+targets only when they change; the ground contact queries run only when something is low.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import pybullet as p
 from sim.loadcell import LoadCell, LoadCellSample
 from sim.params import WorldParams, parse_world_params
 from sim.state import WorldState
-from sim.tether import GROUP_CHAIN, GROUP_WORLD, Tether
+from sim.tether import CONTACT_MARGIN, GROUP_CHAIN, GROUP_WORLD, Tether
 from sim.vehicles import DRONE_URDF, ROVER_URDF, asset_path, rover_properties, urdf_mass
 from sim.wind import WindField, drag_force
 
@@ -39,10 +43,6 @@ def rotor_positions(arm: float) -> np.ndarray:
 
 #: Sign of each rotor's drag torque about +Z_B: rotors 0 and 2 spin clockwise seen from above.
 ROTOR_YAW_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
-
-
-def _rot(q) -> np.ndarray:
-    return np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
 
 
 class World:
@@ -121,8 +121,10 @@ class World:
         self.anchor_local = np.array([rp["anchor_x"], rp["anchor_y"], rp["anchor_z"]])
         self.wheel_radius = rp["wheel_radius"]
         self.wheel_separation = rp["wheel_separation"]
+        self._anchor_local = tuple(float(v) for v in self.anchor_local)
         self._wheel_targets = (0.0, 0.0)
         self._brake = False
+        self._wheels_applied: tuple | None = None
         self._apply_wheels()
 
         # drone: one rigid body (maximal coordinates, as the tether's links)
@@ -149,6 +151,10 @@ class World:
         )
         self.drone_mass = dc["mass"]
         self.drone_attach_local = np.array([0.0, 0.0, dc["tether_attach_z"]])
+        self._attach_local = (0.0, 0.0, float(dc["tether_attach_z"]))
+        lo, hi = p.getAABB(self.drone_id, -1, physicsClientId=cid)
+        # above this height of its centre the drone cannot touch the ground in any attitude
+        self._drone_reach = 0.5 * math.dist(lo, hi) + CONTACT_MARGIN
 
         anchor = np.array(self.rover_anchor()[0])
         self.tether = Tether(
@@ -159,16 +165,20 @@ class World:
 
         # the chain touches the ground only: pair filters too, since the group mask does not
         # hold for the maximal-coordinate drone
-        for link in self.tether.links:
-            p.setCollisionFilterPair(link, self.drone_id, -1, -1, 0, physicsClientId=cid)
+        body = self.tether.body
+        for link in range(-1, self.tether.n - 1):
+            p.setCollisionFilterPair(body, self.drone_id, link, -1, 0, physicsClientId=cid)
             for j in range(-1, p.getNumJoints(self.rover_id, physicsClientId=cid)):
-                p.setCollisionFilterPair(link, self.rover_id, -1, j, 0, physicsClientId=cid)
+                p.setCollisionFilterPair(body, self.rover_id, link, j, 0, physicsClientId=cid)
 
         seeds = np.random.SeedSequence(prm.seed).spawn(2)
         self.wind = WindField(prm.wind, self.dt, seeds[0])
         self.loadcell = LoadCell(prm.loadcell, np.random.default_rng(seeds[1]))
-        self.rotor_cmd = np.zeros(4)
-        self.rotor_speeds = np.zeros(4)
+        self.rotor_cmd = (0.0, 0.0, 0.0, 0.0)
+        self._w = self.rotor_cmd
+        self._tau = dc["rotor_time_constant"]
+        self._lag = 1.0 - math.exp(-self.dt / self._tau) if self._tau > 0 else 1.0
+        self._arm = float(dc["arm_length"])
         self.wind_force = np.zeros(3)
         self._sample: LoadCellSample | None = None
         self._state: WorldState | None = None
@@ -179,12 +189,23 @@ class World:
         """Sim time [s] (an integer count of steps times dt: no drift)."""
         return self.step_count * self.dt
 
+    @property
+    def rotor_speeds(self) -> np.ndarray:
+        """Rotor speeds [rad/s] in effect (after the optional lag)."""
+        return np.array(self._w)
+
     def set_rotor_speeds(self, speeds) -> None:
         """Rotor speed commands [rad/s], order = rotors 0..3; clipped to 0..max_rotor_speed."""
-        w = np.asarray(speeds, dtype=float).reshape(4)
-        if not np.all(np.isfinite(w)):
-            raise ValueError(f"rotor speeds: expected 4 finite numbers [rad/s], got {w}")
-        self.rotor_cmd = np.clip(w, 0.0, self.max_rotor_speed)
+        try:
+            w = [float(v) for v in speeds]
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}"
+            ) from None
+        if len(w) != 4 or not all(map(math.isfinite, w)):
+            raise ValueError(f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}")
+        top = self.max_rotor_speed
+        self.rotor_cmd = tuple(0.0 if v < 0.0 else top if v > top else v for v in w)
 
     def set_wheel_speeds(self, left: float, right: float) -> None:
         """Wheel joint speed targets [rad/s] (positive drives forward); releases the brake."""
@@ -192,14 +213,18 @@ class World:
             raise ValueError(f"wheel speeds: expected finite rad/s, got {left}, {right}")
         self._wheel_targets = (float(left), float(right))
         self._brake = False
-        self._apply_wheels()
 
     def set_rover_brake(self, on: bool) -> None:
         """Brake: hold both wheels at zero speed with ``brake_torque``."""
         self._brake = bool(on)
-        self._apply_wheels()
 
     def _apply_wheels(self) -> None:
+        # the motors keep their targets between steps: send them only when they change (the
+        # autopilot sets both every step)
+        wanted = (self._brake, self._wheel_targets)
+        if wanted == self._wheels_applied:
+            return
+        self._wheels_applied = wanted
         rp = self.params.rover
         for joint, target in zip((LEFT_WHEEL, RIGHT_WHEEL), self._wheel_targets, strict=True):
             p.setJointMotorControl2(
@@ -210,70 +235,91 @@ class World:
             )  # fmt: skip
 
     # -- stepping -------------------------------------------------------------------------
-    def rover_anchor(self) -> tuple[tuple, tuple]:
-        """World position and velocity of the tether anchor on the rover (plain tuples)."""
+    def _body_point(self, body: int, local) -> tuple[tuple, tuple, tuple]:
+        """World position and velocity of a point fixed in a body's base frame, and the base's
+        position (plain tuples: hot path)."""
         cid = self.cid
-        (x, y, z), q = p.getBasePositionAndOrientation(self.rover_id, physicsClientId=cid)
-        (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(self.rover_id, physicsClientId=cid)
+        pos, q = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+        (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(body, physicsClientId=cid)
+        x, y, z = pos
+        a0, a1, a2 = local
+        if a0 == 0.0 and a1 == 0.0 and a2 == 0.0:
+            return pos, (vx, vy, vz), pos
         m = p.getMatrixFromQuaternion(q)
-        a = self.anchor_local
-        rx = m[0] * a[0] + m[1] * a[1] + m[2] * a[2]
-        ry = m[3] * a[0] + m[4] * a[1] + m[5] * a[2]
-        rz = m[6] * a[0] + m[7] * a[1] + m[8] * a[2]
+        rx = m[0] * a0 + m[1] * a1 + m[2] * a2
+        ry = m[3] * a0 + m[4] * a1 + m[5] * a2
+        rz = m[6] * a0 + m[7] * a1 + m[8] * a2
         return (
             (x + rx, y + ry, z + rz),
             (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx),
+            pos,
         )
+
+    def rover_anchor(self) -> tuple[tuple, tuple]:
+        """World position and velocity of the tether anchor on the rover (plain tuples)."""
+        return self._body_point(self.rover_id, self._anchor_local)[:2]
+
+    def _apply_rotors(self) -> None:
+        """Thrusts f_i = k_f w_i^2 and the moments of Eq. 10 as three LINK_FRAME forces: the
+        total thrust F at the body point (x, y) = (-M_pitch, M_roll) / F gives the roll and pitch
+        moments, a couple of two opposite forces along Y_B at +-X_B the yaw moment. Same wrench
+        as one force per rotor plus a torque, in 3 calls instead of 5 and without reading the
+        drone's orientation (a torque needs WORLD_FRAME)."""
+        if self._tau > 0:
+            a = self._lag
+            self._w = tuple(w + (c - w) * a for w, c in zip(self._w, self.rotor_cmd, strict=True))
+        else:
+            self._w = self.rotor_cmd
+        w0, w1, w2, w3 = self._w
+        k_f, arm = self.k_f, self._arm
+        f0, f1, f2, f3 = k_f * w0 * w0, k_f * w1 * w1, k_f * w2 * w2, k_f * w3 * w3
+        total = f0 + f1 + f2 + f3
+        cid, drone = self.cid, self.drone_id
+        if total > 0.0:
+            # roll L (f2 - f4), pitch L (f3 - f1) in the paper's numbering (rotors 1..4)
+            x, y = -arm * (f2 - f0) / total, arm * (f1 - f3) / total
+            p.applyExternalForce(
+                drone, -1, (0.0, 0.0, total), (x, y, 0.0), p.LINK_FRAME, physicsClientId=cid
+            )
+        yaw = self.k_m * (w0 * w0 - w1 * w1 + w2 * w2 - w3 * w3)
+        if yaw != 0.0:
+            half = 0.5 * yaw / arm  # two forces yaw / (2 L) at +-L: moment yaw about +Z_B
+            p.applyExternalForce(
+                drone, -1, (0.0, half, 0.0), (arm, 0.0, 0.0), p.LINK_FRAME, physicsClientId=cid
+            )
+            p.applyExternalForce(
+                drone, -1, (0.0, -half, 0.0), (-arm, 0.0, 0.0), p.LINK_FRAME, physicsClientId=cid
+            )
 
     def step(self) -> None:
         """One physics step of dt with the commands last set."""
         cid, prm = self.cid, self.params
-        tau = self.drone_consts["rotor_time_constant"]
-        if tau > 0:
-            self.rotor_speeds = self.rotor_speeds + (self.rotor_cmd - self.rotor_speeds) * (
-                1.0 - math.exp(-self.dt / tau)
-            )
-        else:
-            self.rotor_speeds = self.rotor_cmd
-        drone, k_f = self.drone_id, self.k_f
-        w2 = [float(w) * float(w) for w in self.rotor_speeds]
-        for i in range(4):
-            p.applyExternalForce(
-                drone, -1, (0.0, 0.0, k_f * w2[i]), self._rotor_pos[i], p.LINK_FRAME,
-                physicsClientId=cid,
-            )  # fmt: skip
-        yaw = self.k_m * (w2[0] - w2[1] + w2[2] - w2[3])
-        if yaw != 0.0:
-            m = p.getMatrixFromQuaternion(
-                p.getBasePositionAndOrientation(drone, physicsClientId=cid)[1]
-            )
-            p.applyExternalTorque(
-                drone, -1, (m[2] * yaw, m[5] * yaw, m[8] * yaw), p.WORLD_FRAME,
-                physicsClientId=cid,
-            )  # fmt: skip
+        self._apply_wheels()
+        self._apply_rotors()
+        drone = self.drone_id
+        d_end, d_vel, d_pos = self._body_point(drone, self._attach_local)
 
         air = None
         if self.wind.sources:
             self.wind.advance()
             force, air = self.wind.force_and_air(self.t)
             if self.wind.has_air:
-                v_drone = np.asarray(p.getBaseVelocity(drone, physicsClientId=cid)[0])
                 dc = self.drone_consts
                 force = force + drag_force(
-                    prm.air_density, dc["drag_coefficient"], dc["frontal_area"], air - v_drone
-                )
+                    prm.air_density, dc["drag_coefficient"], dc["frontal_area"],
+                    air - np.array(p.getBaseVelocity(drone, physicsClientId=cid)[0]),
+                )  # fmt: skip
             else:
                 air = None
             self.wind_force = force
             if np.any(force):
-                pos = p.getBasePositionAndOrientation(drone, physicsClientId=cid)[0]
                 p.applyExternalForce(
-                    drone, -1, force.tolist(), pos, p.WORLD_FRAME, physicsClientId=cid
+                    drone, -1, force.tolist(), d_pos, p.WORLD_FRAME, physicsClientId=cid
                 )
 
         self.tether.apply_drag(prm.air_density, air)
         anchor, anchor_vel = self.rover_anchor()
-        self.tether.apply_element(self.rover_id, anchor, anchor_vel)
+        self.tether.apply_element(self.rover_id, anchor, anchor_vel, (d_end, d_vel))
         p.stepSimulation(physicsClientId=cid)
         self.step_count += 1
         self.tether.after_step()
@@ -295,10 +341,12 @@ class World:
         rv, rw = p.getBaseVelocity(self.rover_id, physicsClientId=cid)
         dpos, dq = p.getBasePositionAndOrientation(self.drone_id, physicsClientId=cid)
         dv, dw = p.getBaseVelocity(self.drone_id, physicsClientId=cid)
-        anchor = np.array(self.rover_anchor()[0])
-        pts = self.tether.points(anchor)
-        pts[0] = anchor  # the element's rest length is 0: draw it from the anchor
-        contact = bool(p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=cid))
+        tether = self.tether
+        pts = np.array(tether.joints)
+        pts[0] = self.rover_anchor()[0]  # the element's rest length is 0: draw it from the anchor
+        contact = False
+        if dpos[2] <= self._drone_reach:
+            contact = bool(p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=cid))
         self._state = WorldState(
             t=self.t,
             rover_pos=np.array(rpos),
@@ -309,11 +357,11 @@ class World:
             drone_quat=np.array(dq),
             drone_vel=np.array(dv),
             drone_omega=np.array(dw),
-            rotor_speeds=self.rotor_speeds.copy(),
-            tension_rover=self.tether.f_element.copy(),
-            tension_drone=self.tether.f_drone.copy(),
+            rotor_speeds=np.array(self._w),
+            tension_rover=np.array(tether.f_element),
+            tension_drone=np.array(tether.f_drone),
             tether_points=pts,
-            tether_segment_tension=self.tether.seg_tension.copy(),
+            tether_segment_tension=np.array(tether.seg_tension),
             wind_force=np.array(self.wind_force, dtype=float),
             loadcell=self._sample,
             drone_contact_ground=contact,

@@ -8,6 +8,7 @@ import os
 import numpy as np
 import pybullet as p
 
+from sim.params import DRONE_ATTACH_DEPTH, ROVER_ATTACH_HEIGHT
 from sim.world import World
 from tests._sim_helpers import move_drone, tether_span
 
@@ -15,16 +16,21 @@ K, C, L = 20.0, 1.0, 5.0
 SEGMENTS = int(os.environ.get("TK_SEGMENTS", "5"))
 
 
-def _rig(seconds_settle: float, pull: float):
-    """Rover braked at the origin, drone level right above its anchor, pulled up by `pull`."""
-    w = World({"drone_start": [0.0, 0.0, 5.3], "tether": {"segments": SEGMENTS}})
+def _rig(pull: float):
+    """Rover braked at the origin, drone level right above its anchor where a pull of `pull`
+    [N] holds it (span L + pull / K): the rig starts at rest, with no bounce to wait out (an
+    undamped-looking start would swing the drone through the slack range for seconds, since
+    zeta = C / (2 sqrt(K m)) is only 0.11)."""
+    attach_z = -DRONE_ATTACH_DEPTH
+    z = ROVER_ATTACH_HEIGHT + L + pull / K - attach_z
+    w = World({"drone_start": [0.0, 0.0, z], "tether": {"segments": SEGMENTS}})
     w.set_rover_brake(True)
-    attach_z = w.drone_attach_local[2]
+    assert w.drone_attach_local[2] == attach_z
     return w, attach_z
 
 
 def test_pull_test_stretch_gives_K_within_5_percent():
-    w, attach_z = _rig(0, 0)
+    w, attach_z = _rig(0.5)
     weight = w.drone_mass * w.params.gravity
     rise = 10.0  # s; a slow (1 - cos) ramp of the pull from 0.5 N to 8 N
     n = round(rise / w.dt)
@@ -49,7 +55,7 @@ def test_pull_test_stretch_gives_K_within_5_percent():
 
 
 def test_velocity_step_gives_C_within_10_percent():
-    w, attach_z = _rig(0, 0)
+    w, attach_z = _rig(4.0)
     d0 = L + 4.0 / K  # taut at 4 N
     top = w.state().tether_points[0][2]
     z0 = top + d0 - attach_z
@@ -93,7 +99,7 @@ def test_slack_tether_does_not_push():
 
 
 def test_tension_at_both_ends_agree_when_taut_and_at_rest():
-    w, attach_z = _rig(0, 0)
+    w, attach_z = _rig(4.0)
     top = w.state().tether_points[0][2]
     for _ in range(480):
         move_drone(w, (0.0, 0.0, top + L + 0.1 - attach_z))
