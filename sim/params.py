@@ -100,7 +100,7 @@ class TetherParams(_Model):
     mass_per_metre: PositiveFloat = 0.001  # kg/m: 5 g over 5 m, near the paper's mass-less tether
     drag_coefficient: NonNegFloat = 1.2  # C_d of the links' cross-flow drag (a cylinder); 0 = off
     diameter: PositiveFloat = 0.003  # m, for the drag area
-    solver_iterations: Annotated[int, Field(ge=1, le=1000)] = 50
+    solver_iterations: Annotated[int, Field(ge=1, le=1000)] = 10
 
 
 class LoadCellParams(_Model):
