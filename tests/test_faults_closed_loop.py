@@ -104,9 +104,11 @@ def fly(
     kill_mission_at: float | None = None,
     key: str | None = None,
     lockstep: bool = False,
+    restart: bool = False,
 ) -> dict:
-    """Run sim + mission in real time through the proxies; SIGKILL the mission once the sim
-    reports `kill_mission_at` s. Returns exit codes, proxy counters, truth and the kill time."""
+    """Run sim + mission through the proxies; SIGKILL the mission once the sim reports
+    `kill_mission_at` s, and with `restart` start a new mission at once (logs in restart/).
+    Returns exit codes, proxy counters, truth and the kill time."""
     run_dir.mkdir(parents=True, exist_ok=True)
     client_drone, client_rover, gcs_drone, gcs_rover = _free_ports(4)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -121,12 +123,17 @@ def fly(
         open(run_dir / "mission.out.txt", "w") as mission_out,
         open(run_dir / "sim.err.txt", "w") as sim_err,
     ):
-        mission = subprocess.Popen(
-            py + ["mission", str(scenario_file), "--drone", f"udpin:{LOOP}:{client_drone}",
-                  "--rover", f"udpin:{LOOP}:{client_rover}", "--log-dir", str(run_dir)]
-            + signing,
-            stdout=mission_out, stderr=subprocess.STDOUT, env=env,
-        )  # fmt: skip
+
+        def start_mission(log_dir: Path) -> subprocess.Popen:
+            log_dir.mkdir(exist_ok=True)
+            return subprocess.Popen(
+                py + ["mission", str(scenario_file), "--drone", f"udpin:{LOOP}:{client_drone}",
+                      "--rover", f"udpin:{LOOP}:{client_rover}", "--log-dir", str(log_dir)]
+                + signing,
+                stdout=mission_out, stderr=subprocess.STDOUT, env=env,
+            )  # fmt: skip
+
+        mission = start_mission(run_dir)
         sim = subprocess.Popen(
             py + ["sim", str(scenario_file), "--progress", "--truth-out",
                   str(run_dir / "truth.npz"),
@@ -142,6 +149,9 @@ def fly(
                     if float(m[1]) >= kill_mission_at:
                         mission.send_signal(signal.SIGKILL)
                         killed_wall = time.monotonic()
+                        if restart:
+                            mission.wait()
+                            mission = start_mission(run_dir / "restart")
             sim_rc = sim.wait(timeout=30)
             try:
                 mission_rc = mission.wait(timeout=10 if sim_rc == 0 else 1)
@@ -298,3 +308,25 @@ def test_killed_signed_mission_hands_over_to_the_failsafe(tmp_path):
     assert delay <= com_of_loss_t + 0.2
     assert touchdown <= 1.0
     assert max(flown["tension_max"], after["tension_max"]) <= TENSION_LIMIT
+
+
+def test_restarted_mission_takes_control_again_without_restarting_the_sim(tmp_path):
+    """The client is SIGKILLed at 6 s and a new one started at once, the sim running on: the
+    new client re-arms, gets OFFBOARD again and flies the drone on the taut tether."""
+    scen = _lockstep_variant(tmp_path, "restarted", 30.0, 4.0)
+    r = fly(scen, tmp_path / "run", Impairment(), kill_mission_at=6.0, restart=True,
+            lockstep=True)  # fmt: skip
+    truth, killed = r["truth"], r["killed_at"]
+    t, mode = truth["t"], np.asarray(truth["drone_mode"]).astype(int)
+    t_off = offboard_since(truth)
+    again = np.nonzero((t > killed) & (mode == OFFBOARD))[0]
+    print(f"killed at {killed:.2f} s; modes after: {sorted(set(mode[t > killed].tolist()))}")
+    assert again.size, "the restarted client never got OFFBOARD"
+    f = figures(truth, t_off + 1.0)
+    end = figures(truth, float(t[-1]) - 3.0)
+    _report("restarted client", r, f)
+    print("last 3 s:", end)
+    assert r["mission_rc"] == 0
+    assert f["ground_contacts"] == 0 and f["height_min"] >= MIN_HEIGHT
+    assert f["tension_max"] <= TENSION_LIMIT
+    assert 3.5 <= end["tension_min"] and end["tension_max"] <= 4.5

@@ -176,3 +176,15 @@ def test_forged_signatures_from_many_sources_do_not_grow_the_stream_table(signed
         assert len(table) <= 1, f"{len(table)} stream keys kept from forged frames"
     finally:
         attacker.close()
+
+
+def test_sim_binds_loopback_unless_asked():
+    from sim.params import WorldParams
+
+    sim = Simulator(WorldParams(seed=1), AutopilotParams(), record_truth=False,
+                    drone_ports=(40100, 40101), rover_ports=(40102, 40103))  # fmt: skip
+    try:
+        hosts = {host for links in sim.listening().values() for host, _, _ in links}
+        assert hosts == {"127.0.0.1"}
+    finally:
+        sim.close()
