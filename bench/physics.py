@@ -37,7 +37,9 @@ def measure(n: int, seconds: float = SECONDS) -> tuple[float, float]:
     full, bare = math.inf, math.inf
     for _ in range(REPEATS):
         w = World({"tether": {"segments": n}})
-        f_eq = math.hypot(T_EQ * math.cos(ALPHA_EQ), T_EQ * math.sin(ALPHA_EQ) + w.drone_mass * 9.81)
+        f_eq = math.hypot(
+            T_EQ * math.cos(ALPHA_EQ), T_EQ * math.sin(ALPHA_EQ) + w.drone_mass * 9.81
+        )
         rotors = [math.sqrt(f_eq / (4.0 * w.k_f))] * 4  # Eq. 8
         steps = round(seconds * w.params.physics_hz)
         start = time.perf_counter()

@@ -45,6 +45,26 @@ def rotor_positions(arm: float) -> np.ndarray:
 ROTOR_YAW_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
 
 
+def point_on_body(pos, q, v, w, r) -> tuple[tuple, tuple]:
+    """World position and velocity of the point r (body frame) of a body at pos with
+    quaternion q (x, y, z, w), velocity v and angular velocity w (world): pos + R r and
+    v + w x R r, in plain floats (a few times cheaper than numpy on 3-vectors)."""
+    r0, r1, r2 = r
+    if r0 == 0.0 and r1 == 0.0 and r2 == 0.0:
+        return tuple(pos), tuple(v)
+    qx, qy, qz, qw = q
+    # R r = r + qw t + q_v x t with t = 2 q_v x r
+    tx, ty, tz = 2.0 * (qy * r2 - qz * r1), 2.0 * (qz * r0 - qx * r2), 2.0 * (qx * r1 - qy * r0)
+    rx = r0 + qw * tx + qy * tz - qz * ty
+    ry = r1 + qw * ty + qz * tx - qx * tz
+    rz = r2 + qw * tz + qx * ty - qy * tx
+    wx, wy, wz = w
+    return (
+        (pos[0] + rx, pos[1] + ry, pos[2] + rz),
+        (v[0] + wy * rz - wz * ry, v[1] + wz * rx - wx * rz, v[2] + wx * ry - wy * rx),
+    )
+
+
 class World:
     """The physics world. ``World(WorldParams(...))`` or ``World({...})`` (validated first:
     bad input raises ``sim.params.ParamsError`` before anything is simulated)."""
@@ -179,9 +199,10 @@ class World:
         self._tau = dc["rotor_time_constant"]
         self._lag = 1.0 - math.exp(-self.dt / self._tau) if self._tau > 0 else 1.0
         self._arm = float(dc["arm_length"])
-        self.wind_force = np.zeros(3)
+        self.wind_force = (0.0, 0.0, 0.0)
         self._sample: LoadCellSample | None = None
         self._state: WorldState | None = None
+        self._vehicles: tuple | None = None
 
     # -- commands -------------------------------------------------------------------------
     @property
@@ -240,20 +261,8 @@ class World:
         position (plain tuples: hot path)."""
         cid = self.cid
         pos, q = p.getBasePositionAndOrientation(body, physicsClientId=cid)
-        (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(body, physicsClientId=cid)
-        x, y, z = pos
-        a0, a1, a2 = local
-        if a0 == 0.0 and a1 == 0.0 and a2 == 0.0:
-            return pos, (vx, vy, vz), pos
-        m = p.getMatrixFromQuaternion(q)
-        rx = m[0] * a0 + m[1] * a1 + m[2] * a2
-        ry = m[3] * a0 + m[4] * a1 + m[5] * a2
-        rz = m[6] * a0 + m[7] * a1 + m[8] * a2
-        return (
-            (x + rx, y + ry, z + rz),
-            (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx),
-            pos,
-        )
+        v, w = p.getBaseVelocity(body, physicsClientId=cid)
+        return (*point_on_body(pos, q, v, w, local), pos)
 
     def rover_anchor(self) -> tuple[tuple, tuple]:
         """World position and velocity of the tether anchor on the rover (plain tuples)."""
@@ -291,13 +300,34 @@ class World:
                 drone, -1, (0.0, -half, 0.0), (-arm, 0.0, 0.0), p.LINK_FRAME, physicsClientId=cid
             )
 
+    def _read_vehicles(self) -> tuple:
+        """(rover pos, quat, vel, omega, drone pos, quat, vel, omega), read now and kept until
+        the next step or ``resync()``."""
+        cid, r, d = self.cid, self.rover_id, self.drone_id
+        self._vehicles = (
+            *p.getBasePositionAndOrientation(r, physicsClientId=cid),
+            *p.getBaseVelocity(r, physicsClientId=cid),
+            *p.getBasePositionAndOrientation(d, physicsClientId=cid),
+            *p.getBaseVelocity(d, physicsClientId=cid),
+        )
+        return self._vehicles
+
+    def resync(self) -> None:
+        """Forget the vehicles' state read after the last step. Call it after moving a body
+        with pybullet directly (a test rig's reset), before the next ``step()``."""
+        self._vehicles = None
+        self._state = None
+
     def step(self) -> None:
         """One physics step of dt with the commands last set."""
         cid, prm = self.cid, self.params
         self._apply_wheels()
         self._apply_rotors()
         drone = self.drone_id
-        d_end, d_vel, d_pos = self._body_point(drone, self._attach_local)
+        # the vehicles as state() read them after the last step (no body moves in between but
+        # through resync()), else read now
+        rpos, rq, rv, rw, dpos, dq, dv, dw = self._vehicles or self._read_vehicles()
+        d_end, d_vel = point_on_body(dpos, dq, dv, dw, self._attach_local)
 
         air = None
         if self.wind.sources:
@@ -307,20 +337,21 @@ class World:
                 dc = self.drone_consts
                 force = force + drag_force(
                     prm.air_density, dc["drag_coefficient"], dc["frontal_area"],
-                    air - np.array(p.getBaseVelocity(drone, physicsClientId=cid)[0]),
+                    air - np.array(dv),
                 )  # fmt: skip
             else:
                 air = None
-            self.wind_force = force
+            self.wind_force = tuple(force.tolist())
             if np.any(force):
                 p.applyExternalForce(
-                    drone, -1, force.tolist(), d_pos, p.WORLD_FRAME, physicsClientId=cid
+                    drone, -1, self.wind_force, dpos, p.WORLD_FRAME, physicsClientId=cid
                 )
 
         self.tether.apply_drag(prm.air_density, air)
-        anchor, anchor_vel = self.rover_anchor()
+        anchor, anchor_vel = point_on_body(rpos, rq, rv, rw, self._anchor_local)
         self.tether.apply_element(self.rover_id, anchor, anchor_vel, (d_end, d_vel))
         p.stepSimulation(physicsClientId=cid)
+        self._vehicles = None
         self.step_count += 1
         self.tether.after_step()
         self._sample = self.loadcell.update(self.t, self.tether.f_element)
@@ -337,32 +368,35 @@ class World:
         if self._state is not None:
             return self._state
         cid = self.cid
-        rpos, rq = p.getBasePositionAndOrientation(self.rover_id, physicsClientId=cid)
-        rv, rw = p.getBaseVelocity(self.rover_id, physicsClientId=cid)
-        dpos, dq = p.getBasePositionAndOrientation(self.drone_id, physicsClientId=cid)
-        dv, dw = p.getBaseVelocity(self.drone_id, physicsClientId=cid)
+        rpos, rq, rv, rw, dpos, dq, dv, dw = self._vehicles or self._read_vehicles()
         tether = self.tether
         pts = np.array(tether.joints)
-        pts[0] = self.rover_anchor()[0]  # the element's rest length is 0: draw it from the anchor
+        # the element's rest length is 0: draw it from the anchor
+        pts[0] = point_on_body(rpos, rq, rv, rw, self._anchor_local)[0]
         contact = False
         if dpos[2] <= self._drone_reach:
             contact = bool(p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=cid))
+        # one array for the small vectors, the fields are views of it: one numpy call, not 13
+        flat = np.array(
+            (*rpos, *rq, *rv, *rw, *dpos, *dq, *dv, *dw, *self._w, *tether.f_element,
+             *tether.f_drone, *self.wind_force, *tether.seg_tension), dtype=float,
+        )  # fmt: skip
         self._state = WorldState(
             t=self.t,
-            rover_pos=np.array(rpos),
-            rover_quat=np.array(rq),
-            rover_vel=np.array(rv),
-            rover_omega=np.array(rw),
-            drone_pos=np.array(dpos),
-            drone_quat=np.array(dq),
-            drone_vel=np.array(dv),
-            drone_omega=np.array(dw),
-            rotor_speeds=np.array(self._w),
-            tension_rover=np.array(tether.f_element),
-            tension_drone=np.array(tether.f_drone),
+            rover_pos=flat[0:3],
+            rover_quat=flat[3:7],
+            rover_vel=flat[7:10],
+            rover_omega=flat[10:13],
+            drone_pos=flat[13:16],
+            drone_quat=flat[16:20],
+            drone_vel=flat[20:23],
+            drone_omega=flat[23:26],
+            rotor_speeds=flat[26:30],
+            tension_rover=flat[30:33],
+            tension_drone=flat[33:36],
             tether_points=pts,
-            tether_segment_tension=np.array(tether.seg_tension),
-            wind_force=np.array(self.wind_force, dtype=float),
+            tether_segment_tension=flat[39:],
+            wind_force=flat[36:39],
             loadcell=self._sample,
             drone_contact_ground=contact,
         )

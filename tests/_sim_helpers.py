@@ -17,6 +17,7 @@ def hold_attitude(world, quat) -> None:
     vel, _ = p.getBaseVelocity(d, physicsClientId=cid)
     p.resetBasePositionAndOrientation(d, pos, quat, physicsClientId=cid)
     p.resetBaseVelocity(d, vel, [0, 0, 0], physicsClientId=cid)
+    world.resync()  # the World keeps the bodies' state read after a step: it moved
 
 
 def move_drone(world, pos, vel=(0.0, 0.0, 0.0), quat=(0, 0, 0, 1)) -> None:
@@ -24,6 +25,7 @@ def move_drone(world, pos, vel=(0.0, 0.0, 0.0), quat=(0, 0, 0, 1)) -> None:
     cid, d = world.cid, world.drone_id
     p.resetBasePositionAndOrientation(d, list(pos), list(quat), physicsClientId=cid)
     p.resetBaseVelocity(d, list(vel), [0, 0, 0], physicsClientId=cid)
+    world.resync()
 
 
 def tether_span(state, attach_z: float) -> np.ndarray:
