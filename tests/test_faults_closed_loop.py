@@ -330,3 +330,15 @@ def test_restarted_mission_takes_control_again_without_restarting_the_sim(tmp_pa
     assert f["ground_contacts"] == 0 and f["height_min"] >= MIN_HEIGHT
     assert f["tension_max"] <= TENSION_LIMIT
     assert 3.5 <= end["tension_min"] and end["tension_max"] <= 4.5
+
+
+def test_signed_client_flies_the_paper_scenario(tmp_path):
+    """Signing on at both ends (a shared key): the whole paper-fuzzy scenario, every one of its
+    [expect] criteria as printed."""
+    scen = _lockstep_variant(tmp_path, "signed", 40.0, 2.0)
+    r = fly(scen, tmp_path / "run", Impairment(), key=SIGNING_KEY, lockstep=True)
+    c = _paper_criteria(scen, r["truth"])
+    print({k: v.value for k, v in c.items()})
+    assert r["mission_rc"] == 0
+    for name, crit in c.items():
+        assert crit.passed, (name, crit)
