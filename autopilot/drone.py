@@ -105,9 +105,14 @@ class DroneFirmware(MavlinkVehicle):
     # -- state in -----------------------------------------------------------------------
     def observe(self, state) -> None:
         """Latest WorldState (called after every physics step)."""
-        if self.state is None:
+        first = self.state is None
+        if first:
             self.home_ned = frames.enu_to_ned(state.drone_pos)
         self.state = state
+        if first and self.params.start_airborne:
+            self.commander.armed = True
+            self.commander.mode = LOITER
+            self._on_arm_change(True)
 
     def _preflight(self) -> tuple[bool, str]:
         if self.state is None:

@@ -29,6 +29,11 @@ class AutopilotParams(BaseModel):
       ``"paper"`` (Eq. 20 with k_g^p, k_g^d).
     - ``k_g_p``, ``k_g_d``: gains of Eq. 20 along X_W, Y_W (paper: [0.4, 0.4], [1, 1]).
     - ``lockstep_timeout``: wall seconds the lockstep clock waits for a tick's setpoints.
+    - ``start_airborne``: the drone starts armed in AUTO.LOITER, holding its start position, as a
+      tethered drone already flying when the ground client connects (a scenario starts it in the
+      air on its tether, and the scenario loader makes this the default there); ``False`` (the
+      default here) starts it disarmed in STABILIZED, as PX4 boots. Disarmed in the air it would
+      fall for as long as a real-time client takes to connect.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -51,6 +56,7 @@ class AutopilotParams(BaseModel):
     rover_speed_gain: float = Field(1.0, gt=0.0)
     rover_accept_radius: float = Field(0.05, ge=0.0)
     lockstep_timeout: float = Field(2.0, gt=0.0)
+    start_airborne: bool = False
 
     @field_validator("k_eta_p", "k_eta_d", "k_g_p", "k_g_d")
     @classmethod

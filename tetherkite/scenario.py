@@ -257,8 +257,13 @@ def load_scenario(path: str | Path | None) -> Scenario:
 
     top = _validate(file, _File, raw, prefix=())
     world = _validate(file, _import("sim.params", "WorldParams"), _world_dict(top), _world_loc)
+    # A scenario's drone starts in the air on its tether: unless told otherwise its firmware
+    # starts armed and holding there (autopilot.params: start_airborne).
     autopilot = _validate(
-        file, _import("autopilot.params", "AutopilotParams"), top.autopilot, ("autopilot",)
+        file,
+        _import("autopilot.params", "AutopilotParams"),
+        {"start_airborne": True, **top.autopilot},
+        ("autopilot",),
     )
     mission = _validate(
         file,
