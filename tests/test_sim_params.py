@@ -16,6 +16,7 @@ BAD = [
     ({"drone": {"mass": -0.5}}, "drone.mass"),
     ({"tether": {"length": 0.0}}, "tether.length"),
     ({"tether": {"segments": 0}}, "tether.segments"),
+    ({"tether": {"segments": 41}}, "tether.segments"),  # one multibody holds 40 (sim.tether)
     ({"tether": {"stiffness": float("nan")}}, "tether.stiffness"),
     ({"loadcell": {"bias": [0.0, float("nan"), 0.0]}}, "loadcell.bias.1"),
     ({"wind": [{"kind": "hurricane", "force": [1, 0, 0]}]}, "wind.0"),
