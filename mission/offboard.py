@@ -319,6 +319,7 @@ class OffboardMission:
             rover_vel=rover_vel,
             rover_ref_vel=np.array([ref_vel[0], ref_vel[1], 0.0]),
             rover_ref_acc=np.array([ref_acc[0], ref_acc[1], 0.0]),
+            drone_attitude=np.array([roll, pitch, yaw]) if math.isfinite(yaw) else None,
         )
         cmd = self.controller.step(inputs, dt) if flying else None
         hover = drone.params.get("MPC_THR_HOVER", math.nan)
@@ -432,8 +433,9 @@ class OffboardMission:
             "rover_cmd_vy": ref_vel[1],
         }
         self._csv.write(row)
-        if cmd is not None and cmd.explanation is not None and self._explain is not None:
-            self._explain.write({"t": t, **cmd.explanation})
+        if self._explain is not None:
+            expl = cmd.explanation if cmd is not None and cmd.explanation else {}
+            self._explain.write({"t": t, "pitch": expl.get("pitch"), "yaw": expl.get("yaw")})
 
     def close(self) -> None:
         for link in self.links.values():
