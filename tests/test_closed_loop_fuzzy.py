@@ -106,3 +106,24 @@ def test_paper_fuzzy_with_noisy_load_cell(tmp_path):
     )
     _, run = _run(scen, tmp_path / "run")
     print(json.dumps(_check_paper_fuzzy(run)))
+
+
+@pytest.mark.parametrize("case", ["experiment-line", "experiment-circle"])
+def test_experiment_cases_follow_at_a_bounded_distance(tmp_path, case):
+    """§6.2: a Crazyflie-sized drone on a TurtleBot-sized rover follows it along a line (Case 1)
+    and around a circle (Case 2); the bound is the scenario's follow_distance_max (0.6 m, with
+    l cos(alpha) = 0.36 m at equilibrium)."""
+    code, run = _run(scenario_path(case), tmp_path / "run")
+    truth = np.load(run / "truth.npz")
+    t = truth["t"]
+    rel = truth["drone_pos"] - truth["rover_pos"]
+    horiz = np.hypot(rel[:, 0], rel[:, 1])[t >= 5.0]
+    assert horiz.max() <= 0.6, f"drone {horiz.max():.3f} m from the rover"
+    assert not truth["drone_contact_ground"].any()
+    # the rover really went somewhere: the drone followed a moving rover, not a parked one
+    assert np.hypot(*(truth["rover_pos"][-1, :2] - truth["rover_pos"][0, :2])) > 0.5 or (
+        np.ptp(truth["rover_pos"][:, 1]) > 1.0
+    )
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["passed"] is True and code == 0, summary
+    print(json.dumps({"case": case, "max_horizontal_distance": float(horiz.max())}))
