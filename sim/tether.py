@@ -52,6 +52,11 @@ GROUP_CHAIN, GROUP_WORLD = 2, 1  # collision groups: chain links collide with th
 CONTACT_MARGIN = 0.1
 #: N, the tension up to which the chain's stiffest mode is integrated stably (``link_inertia``).
 STABLE_TENSION = 50.0
+#: 1/s, pybullet's multibody angular damping of every link (torque -I w (k + k |w|)): it drains
+#: the rotational energy the inertia floor adds, which a real cord does not store, so a slack
+#: chain comes to rest (N = 10: 0.05 N of slack tension after 7 s without it, 0.003 N with it);
+#: a taut tether swinging at w pulls the drone with ~ N k I w / l, below 2 mN at N = 20.
+ANGULAR_DAMPING = 2.0
 #: the largest number of links: pybullet 3.2.7 moves at most 128 degrees of freedom of one
 #: multibody's state (43 links of 3 plus the base's 6 fit; 44 come back as NaN).
 MAX_SEGMENTS = 40
@@ -191,7 +196,9 @@ class Tether:
         for link in range(-1, k):
             p.changeDynamics(body, link, localInertiaDiagonal=inertia, physicsClientId=cid)
             p.setCollisionFilterGroupMask(body, link, GROUP_CHAIN, GROUP_WORLD, physicsClientId=cid)
-        p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
+        p.changeDynamics(
+            body, -1, linearDamping=0.0, angularDamping=ANGULAR_DAMPING, physicsClientId=cid
+        )
         for j in range(k):
             p.setJointMotorControlMultiDof(
                 body, j, p.POSITION_CONTROL, targetPosition=[0, 0, 0, 1],
@@ -223,14 +230,17 @@ class Tether:
         com, vel, axis = [pos], [v0], [z_axis(q)]
         joints = []
         if self._link_idx:
+            inv_h = 1.0 / h
             for ls in p.getLinkStates(
                 body, self._link_idx, computeLinkVelocity=1, computeForwardKinematics=1,
                 physicsClientId=cid,
             ):  # fmt: skip
-                com.append(ls[0])
-                axis.append(z_axis(ls[1]))
-                joints.append(ls[4])
+                c, j = ls[0], ls[4]
+                com.append(c)
+                joints.append(j)
                 vel.append(ls[6])
+                # a child's frame is at its joint, its centre h further along its axis
+                axis.append(((c[0] - j[0]) * inv_h, (c[1] - j[1]) * inv_h, (c[2] - j[2]) * inv_h))
         (x0, y0, z0), (ax, ay, az) = com[0], axis[0]
         (xn, yn, zn), (bx, by, bz) = com[-1], axis[-1]
         self.joints = [(x0 - h * ax, y0 - h * ay, z0 - h * az), *joints]

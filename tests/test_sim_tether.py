@@ -75,7 +75,9 @@ def test_velocity_step_gives_C_within_10_percent(segments):
         move_drone(w, (0.0, 0.0, z0 + v * (k - 1) * w.dt), (0.0, 0.0, v))
         w.step()
         if k >= 12:  # after the first links have caught up (50 ms)
-            ts.append(k * w.dt)
+            # the element's force of a step is computed at the step's start (the rig's pose
+            # and speed there), as the wind tests time theirs
+            ts.append((k - 1) * w.dt)
             tens.append(np.linalg.norm(w.state().tension_rover))
     slope, intercept = np.polyfit(ts, tens, 1)
     c_est = (intercept - t0) / v
