@@ -138,6 +138,8 @@ class OffboardMission:
         self._pending.append(_Pending(name, link, command, full))
 
     def _send_pending(self, now: float) -> None:
+        """(Re)send unacknowledged commands every 0.5 s of vehicle time (deterministic in
+        lockstep, where wall time is meaningless)."""
         for p in self._pending:
             if now - p.sent_at < 0.5:
                 continue
@@ -152,7 +154,8 @@ class OffboardMission:
     def _settle_acks(self) -> None:
         keep = []
         for p in self._pending:
-            result = self.state[p.link].acks.pop(p.command, None)
+            queue = self.state[p.link].acks.get(p.command)
+            result = queue.pop(0) if queue else None
             if result is None:
                 keep.append(p)
             elif result != ACCEPTED:
@@ -220,7 +223,6 @@ class OffboardMission:
         """One control tick at vehicle time t; sends commands then one setpoint per vehicle."""
         self._pump(0.0)  # everything already delivered belongs to this tick
         cfg = self.cfg
-        now = time.monotonic()
         if cfg.mission_stop_at is not None and t >= cfg.mission_stop_at:
             self.phase, self.stopped_reason = "done", f"mission_stop_at {cfg.mission_stop_at} s"
             return
@@ -260,8 +262,8 @@ class OffboardMission:
             )
             self.phase, self._phase_t0 = "prestream", t
         elif self.phase == "prestream":
-            if "MPC_THR_HOVER" not in drone.params and now - self._phase_t0 > 0:
-                if int((t - self._phase_t0) * cfg.control_hz) % 25 == 0:
+            if "MPC_THR_HOVER" not in drone.params:
+                if int(round((t - self._phase_t0) * cfg.control_hz)) % 25 == 0:
                     sysid, compid = self._target("drone")
                     self.links["drone"].send(
                         mavlink.MAVLink_param_request_read_message(
@@ -285,7 +287,7 @@ class OffboardMission:
         elif self.phase == "offboard" and not self._pending:
             self.phase, self._path_t0 = "fly", t
 
-        self._send_pending(now)
+        self._send_pending(t)
         self._send_setpoints(t, tick_ms, drone, rover)
         self.ticks += 1
 

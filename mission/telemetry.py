@@ -73,7 +73,7 @@ class VehicleState:
     marker_ms: int | None = None
     time_s: float = 0.0
     params: dict[str, float] = field(default_factory=dict)
-    acks: dict[int, int] = field(default_factory=dict)
+    acks: dict[int, list[int]] = field(default_factory=dict)  # command -> results, in order
     statustext: list[str] = field(default_factory=list)
     stale_dropped: int = 0
     restarts: int = 0
@@ -155,7 +155,7 @@ class VehicleState:
         elif kind == "PARAM_VALUE":
             self.params[msg.param_id.rstrip("\x00")] = float(msg.param_value)
         elif kind == "COMMAND_ACK":
-            self.acks[msg.command] = msg.result
+            self.acks.setdefault(msg.command, []).append(msg.result)
         elif kind == "STATUSTEXT":
             self.statustext.append(msg.text.rstrip("\x00"))
 
