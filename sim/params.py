@@ -90,7 +90,18 @@ class TetherParams(_Model):
     """Elastic tether: a chain of ``segments`` rigid links in series with a Kelvin-Voigt element.
 
     ``stiffness`` K [N/m] and ``damping`` C [N s/m] are the paper's (§6.1: 20 and 1), ``length``
-    l [m] the unstretched length (5). Default N = 5 from ``bench/physics.py`` (see ``sim.tether``).
+    l [m] the unstretched length (5).
+
+    Why N = 5 by default. Accuracy does not ask for more: the chain is one multibody whose joints
+    hold exactly, so the pull and velocity-step tests measure the same K = 19.84 N/m (-0.8 %) and
+    C = 0.999 N s/m (-0.1 %) at N = 5, 10, 20 and 40, and the paper's scenario flies alike at
+    N = 5 and 20 (tension 3.98..4.02 N, angle 69.5..70.3 deg). What N buys is the shape of a
+    sagging or slack tether (1 m links at N = 5) and the tether's own dynamics (transverse waves,
+    not in the paper's mass-less model). Cost grows linearly, about 3 us per link per step
+    (``bench/physics.py``: 82 us per step at N = 5, 51x real time, against 98 us, 42x, at N = 10,
+    on the shared 2-core machine): N = 5 is the one that keeps the world above 50x real time.
+    Chains of 1..40 links (``sim.tether.MAX_SEGMENTS``); ``solver_iterations`` 10: the pin at the
+    drone and the rover's wheel contacts are the only constraints the iterative solver has left.
     """
 
     length: PositiveFloat = 5.0

@@ -20,14 +20,19 @@ the rate at the 1 kg drone instead of at the first link (a gram) keeps the expli
 (C dt / m_drone ~ 0.004, where C dt / m_0 would be ~ 4 and the lone link would blow up).
 
 Why a multibody (reduced coordinates, Featherstone): its joints hold exactly, so the iterative
-solver has one chain constraint to satisfy (the pin at the drone) instead of N, and a chain of
-light links cannot stretch or diverge however long it is (a chain of N maximal-coordinate bodies
-and N p2p constraints stretched 12 % at N = 10 and diverged beyond). It also lets one
-``getLinkStates`` call read every link. The spherical joints' default motors are switched off
-(zero force) so the joints are free. Each link gets an isotropic inertia m s^2 / 12 (s the link
-length): a capsule's own inertia about its axis (~1e-8 kg m^2) would make the spin about it, which
-no tether has a use for, the stiffest mode of the system; and it has a floor that keeps the
-chain's zigzag mode stable under tension (``link_inertia``).
+solver has one chain constraint to satisfy (the pin at the drone) instead of N, and the chain
+cannot stretch however many links it has (a chain of N maximal-coordinate bodies joined by N p2p
+constraints read K 12 % low at N = 10, through the solver's compliance, and diverged beyond).
+It also lets one ``getLinkStates`` call read every link. The spherical joints' default motors
+are switched off (zero force) so the joints are free. Each link gets an isotropic inertia
+(``link_inertia``): a capsule's own inertia about its axis (~1e-8 kg m^2) would make the spin
+about it, which no tether has a use for, the stiffest mode of the system; and a floor keeps the
+chain's zigzag mode stable under tension (without it N = 5 diverged at 16 N, N = 10 at 3 N).
+A little angular damping (``ANGULAR_DAMPING``) drains what the floor adds, so a slack chain
+comes to rest.
+
+The element's force of a step is computed from the state at the step's start and acts over the
+step; ``f_element`` (the state's ``tension_rover``, what the load cell samples) is that force.
 
 Tension at the drone and along the chain, from each link's linear momentum balance over the step
 (v' = v + dt (F_applied + m g + F_contact + F_joints) / m for the link's centre of mass),
@@ -134,7 +139,7 @@ def chain_layout(a: np.ndarray, d: np.ndarray, length: float, n: int) -> np.ndar
 
 class Tether:
     """The chain (one multibody) and its pin to the drone in one pybullet client, and its force
-    model. After each step ``after_step`` reads the chain once; ``points``, ``first_end``,
+    model. After each step ``after_step`` reads the chain once; ``points``,
     ``f_element``, ``f_drone`` and ``seg_tension`` come from that read."""
 
     def __init__(
@@ -226,7 +231,7 @@ class Tether:
         points ``joints`` (N + 1: P_0, the N - 1 joints, the drone-side end)."""
         cid, body, h = self.cid, self.body, 0.5 * self.seg
         pos, q = p.getBasePositionAndOrientation(body, physicsClientId=cid)
-        v0, self._omega0 = p.getBaseVelocity(body, physicsClientId=cid)
+        v0 = p.getBaseVelocity(body, physicsClientId=cid)[0]
         com, vel, axis = [pos], [v0], [z_axis(q)]
         joints = []
         if self._link_idx:
@@ -247,18 +252,7 @@ class Tether:
         self.joints.append((xn + h * bx, yn + h * by, zn + h * bz))
         self.com, self.vel, self.axis = com, vel, axis
 
-    def first_end(self) -> tuple[tuple, tuple]:
-        """Position and velocity of the chain's rover end P_0 (from the last read)."""
-        h = 0.5 * self.seg
-        (vx, vy, vz), (wx, wy, wz) = self.vel[0], self._omega0
-        ax, ay, az = self.axis[0]
-        rx, ry, rz = -h * ax, -h * ay, -h * az
-        return (
-            self.joints[0],
-            (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx),
-        )
-
-    def points(self, anchor=None) -> np.ndarray:
+    def points(self) -> np.ndarray:
         """(N + 1, 3) joint points for rendering: P_0, the joints, the drone-side end."""
         return np.array(self.joints)
 

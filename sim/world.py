@@ -79,7 +79,6 @@ class World:
         self.k_f, self.k_m = dc["k_f"], dc["k_m"]
         self.max_rotor_speed = dc["max_rotor_speed"]
         self.rotor_pos = rotor_positions(dc["arm_length"])
-        self._rotor_pos = [tuple(float(c) for c in r) for r in self.rotor_pos]
         self.cid = p.connect(p.DIRECT)
         try:
             self._build()
