@@ -146,7 +146,7 @@ class World:
         self._wheels_applied: tuple | None = None
         self._apply_wheels()
 
-        # drone: one rigid body (maximal coordinates, as the tether's links)
+        # drone: one rigid body (maximal coordinates)
         dc = self.drone_consts
         urdf = DRONE_URDF[prm.drone.variant]
         start = np.array(prm.resolved_drone_start(), dtype=float)
