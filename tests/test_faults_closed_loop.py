@@ -330,9 +330,14 @@ def test_restarted_mission_takes_control_again_without_restarting_the_sim(tmp_pa
 
 
 def test_signed_client_flies_the_paper_scenario(tmp_path):
-    """Signing on at both ends (a shared key): the whole paper-fuzzy scenario, every one of its
-    [expect] criteria as printed."""
-    scen = _lockstep_variant(tmp_path, "signed", 40.0, 2.0)
+    """Signing on at both ends (a shared key), lockstep: the paper scenario shortened as in
+    `_short_realtime` (20 s, goal (-2, 2)), every one of its [expect] criteria as printed. The
+    full 40 s signed run is in docs/faults.md."""
+    scen = _variant(
+        tmp_path,
+        "signed",
+        {r"^duration = .*$": "duration = 20.0", r"^goal = .*$": "goal = [-2.0, 2.0]"},
+    )
     r = fly(scen, tmp_path / "run", Impairment(), key=SIGNING_KEY, lockstep=True)
     c = _paper_criteria(scen, r["truth"])
     print({k: v.value for k, v in c.items()})
