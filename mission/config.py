@@ -55,7 +55,10 @@ class LinkConfig(_Strict):
     source_component: int = Field(190, ge=0, le=255)  # MAV_COMP_ID_MISSIONPLANNER
     heartbeat_timeout: float = Field(30.0, gt=0, description="wall s to wait for both vehicles")
     telemetry_timeout: float = Field(
-        0.5, gt=0, description="s of sim time without fresh telemetry before the loop holds"
+        0.5, gt=0, description="wall s without telemetry before the loop holds its last command"
+    )
+    silence_timeout: float = Field(
+        5.0, gt=0, description="wall s without telemetry before the client gives the vehicle up"
     )
     signing_key: str | None = Field(None, description="64 hex chars: MAVLink 2 signing secret")
 

@@ -129,6 +129,10 @@ class MavLink:
             # The vehicle signs its telemetry too; unsigned frames from it are not trusted.
             sig.allow_unsigned_callback = lambda _mav, _msgid: False
 
+    def heard_ago(self) -> float:
+        """Wall seconds since the peer's last valid frame (inf before the first)."""
+        return time.monotonic() - self._peer_heard
+
     def fileno(self) -> int:
         return self._sock.fileno()
 

@@ -106,6 +106,7 @@ class OffboardMission:
         self._last_marker_ms: int | None = None
         self.ticks = 0
         self.stopped_reason = ""
+        self._last_cmd = None
 
     # ---------------------------------------------------------------- plumbing
     def _pump(self, timeout: float) -> None:
@@ -209,10 +210,24 @@ class OffboardMission:
                 break
             self._pump(0.05)
 
+    def _fresh_telemetry(self) -> bool:
+        """Both vehicles heard within `telemetry_timeout` wall seconds (always, in lockstep,
+        where the simulator waits for us)."""
+        if self.lockstep:
+            return True
+        limit = self.cfg.link.telemetry_timeout
+        return all(link.heard_ago() <= limit for link in self.links.values())
+
     def _run_realtime(self) -> None:
         period = 1.0 / self.cfg.control_hz
         next_t = time.monotonic()
+        silence = self.cfg.link.silence_timeout
         while self.phase != "done":
+            for name, link in self.links.items():
+                if link.heard_ago() > silence:
+                    raise MissionError(
+                        f"{name}: no telemetry for {silence:g} s on {link.url}: vehicle lost"
+                    )
             self._pump(max(0.0, next_t - time.monotonic()))
             if time.monotonic() >= next_t:
                 next_t += period
@@ -323,9 +338,24 @@ class OffboardMission:
             rover_ref_acc=np.array([ref_acc[0], ref_acc[1], 0.0]),
             drone_attitude=np.array([roll, pitch, yaw]) if math.isfinite(yaw) else None,
         )
-        cmd = self.controller.step(inputs, dt) if flying else None
         hover = drone.params.get("MPC_THR_HOVER", math.nan)
         max_thrust = cfg.drone_mass * cfg.gravity / hover if hover > 0 else math.nan
+        # The force loop runs from the first tick its inputs are all there, not only once the
+        # path has started: a drone whose OFFBOARD is accepted before the rover's must already get
+        # the tether-holding attitude and thrust, not a level hover that lets it sink.
+        ready = (
+            self.phase != "init"
+            and self.estimator.ready
+            and math.isfinite(max_thrust)
+            and np.all(np.isfinite(drone_pos))
+            and np.all(np.isfinite(drone_vel))
+            and math.isfinite(yaw)
+            and self._fresh_telemetry()
+        )
+        cmd = self.controller.step(inputs, dt) if ready else None
+        if cmd is None and self._last_cmd is not None and not self._fresh_telemetry():
+            cmd = self._last_cmd  # blind for a moment: keep the last command, do not guess
+        self._last_cmd = cmd
         if cmd is None:
             # Before OFFBOARD the setpoint is only streamed (the drone is in LOITER): level, its
             # own heading, hover thrust.
