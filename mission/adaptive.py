@@ -65,6 +65,20 @@ def control_input(F_w_hat, T_d, K_o, s_o) -> np.ndarray:
     return -np.asarray(F_w_hat) + np.asarray(T_d) - np.asarray(K_o) * np.asarray(s_o)
 
 
+def lateral_damping_roll(damping_h, k_t_phi: float) -> float:
+    """Past the paper: phi^f = k_t_phi (K_o s_o)_y, the lateral share of Eq. 17's damping as roll.
+
+    ``damping_h`` is K_o s_o in the heading frame H. The Z-X-Y rotation of Eq. 3 puts a lateral
+    thrust -F sin(phi) along y_H, so with k_t_phi = 1 / F^eq the roll applies the lateral force
+    -(K_o s_o)_y that Eq. 17 asks for. Eq. 29 alone cannot: it sets a yaw RATE, and with the
+    thrust leaning back against a wind that outweighs the tether (the paper's 6 N) the heading
+    loop gives the lateral tether pendulum no damping at all (its swing grows; docs/wind.md).
+    Only the damping is rolled in: the equilibrium stays the paper's (the tether carries the
+    lateral wind, Eq. 29 holds the heading), so the law changes no steady state. 0 disables it.
+    """
+    return k_t_phi * float(damping_h[1])
+
+
 def proportional_attitude(u_h, force_h, k_t_theta: float, k_t_psi: float) -> tuple[float, float]:
     """Eq. 28-29 in the heading frame H: (theta^f, psi^f).
 

@@ -88,6 +88,10 @@ class AdaptiveConfig(_Strict):
 
     Paper values (§6.1): k_t_theta = k_t_psi = 0.01, K_o = diag(0.01, 0.01, 0),
     Gamma = diag(0.22, 1, 0). ``k_o`` (Eq. 21) is not given by the paper; 1 by default.
+    ``k_t_phi`` (past the paper) rolls the lateral share of Eq. 17's damping in, phi^f =
+    k_t_phi (K_o s_o)_y; 0 (the paper: no roll command) by default. With k_t_theta = k_t_phi =
+    1 / F^eq (0.0733 rad/N for the paper's drone) u_o is a force in newtons and K_o a damping in
+    N s/m.
     ``leakage`` (sigma-modification, past the paper) pulls the estimate back towards zero at that
     rate [1/s] so that it can follow a time-varying wind; 0 is the paper's law (Eq. 22).
     ``observer`` "paper" integrates Eq. 22; "momentum" (past the paper) estimates the wind from the
@@ -99,6 +103,9 @@ class AdaptiveConfig(_Strict):
 
     k_t_theta: float = 0.01
     k_t_psi: float = 0.01
+    k_t_phi: float = Field(
+        default=0.0, ge=0.0, description="rad/N, lateral damping roll (past the paper); 0 = none"
+    )
     K_o: tuple[float, float, float] = (0.01, 0.01, 0.0)
     Gamma: tuple[float, float, float] = (0.22, 1.0, 0.0)
     k_o: float = Field(default=1.0, ge=0.0)

@@ -232,7 +232,9 @@ class FuzzyController(_Base):
 class AdaptiveController(_Base):
     """§5.2 with §3.2/§4: Eq. 20-22 estimate the wind, Eq. 17 forms u_o, Eq. 28-29 the attitude.
 
-    The logged inputs are the proportional laws' bracketed terms: in1_pitch = u_x + F_x^m,
+    With ``adaptive.k_t_phi > 0`` (past the paper) it also rolls to apply the lateral share of
+    Eq. 17's damping K_o s_o (`mission.adaptive.lateral_damping_roll`). The logged inputs are the
+    proportional laws' bracketed terms: in1_pitch = u_x + F_x^m,
     in1_yaw = u_y - F_y^m (heading frame, see `mission.adaptive`); in2_* are the force rates.
     """
 
@@ -261,9 +263,12 @@ class AdaptiveController(_Base):
         f_h = to_heading(inp.force, psi)
         df_h = to_heading(inp.force_rate, psi)
         theta_f, psi_f = adaptive.proportional_attitude(u_h, f_h, self.a.k_t_theta, self.a.k_t_psi)
+        lim = self.cfg.max_tilt
+        damping_h = to_heading(np.asarray(self.a.K_o) * s_o, psi)
+        roll = min(max(adaptive.lateral_damping_roll(damping_h, self.a.k_t_phi), -lim), lim)
         yaw, yaw_rate = self._yaw(psi, psi_f)
         cmd = AttitudeCommand(
-            roll=0.0,
+            roll=roll,
             pitch=self._pitch(self.theta_eq, theta_f),
             yaw=yaw,
             yaw_rate=yaw_rate,
