@@ -2,10 +2,9 @@
 orders (arm, setpoints) are refused and counted, signed ones obeyed; a stranger without the key
 can neither lock the signed client out nor take its telemetry, nor grow the vehicle's memory.
 
-The last three are known to fail today (strict xfail, so a fix turns them into failures that ask
-for the marker to go): pymavlink 2.4.50's `check_signature` stores a stream's timestamp *before*
-it has checked the signature, and `UdpLink.receive` follows the source of any good message,
-unsigned heartbeats included. See docs/faults.md, "Known faults".
+The last three failed before autopilot commit 7c37dc7: pymavlink 2.4.50's `check_signature`
+stores a stream's timestamp *before* it has checked the signature, and `UdpLink.receive` followed
+the source of any good message, unsigned heartbeats included. See docs/faults.md.
 """
 
 from __future__ import annotations
@@ -128,10 +127,6 @@ def test_signed_arm_and_setpoint_are_obeyed(signed_sim):
     assert _rejected(sim) == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="pymavlink check_signature stores the stream timestamp before the signature check",
-)
 def test_a_forged_future_timestamp_does_not_lock_out_the_signed_client(signed_sim):
     sim, drone = signed_sim
     attacker = _client(sim, None)
@@ -146,7 +141,6 @@ def test_a_forged_future_timestamp_does_not_lock_out_the_signed_client(signed_si
         attacker.close()
 
 
-@pytest.mark.xfail(strict=True, reason="UdpLink follows the source of unsigned heartbeats")
 def test_an_unsigned_stranger_cannot_take_the_telemetry(signed_sim):
     sim, drone = signed_sim
     stranger = _client(sim, None)
@@ -159,7 +153,6 @@ def test_an_unsigned_stranger_cannot_take_the_telemetry(signed_sim):
         stranger.close()
 
 
-@pytest.mark.xfail(strict=True, reason="pymavlink keeps a timestamp per forged stream key")
 def test_forged_signatures_from_many_sources_do_not_grow_the_stream_table(signed_sim):
     sim, _ = signed_sim
     attacker = _client(sim, None)

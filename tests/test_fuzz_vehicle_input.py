@@ -197,13 +197,14 @@ def test_fuzzed_inputs_change_nothing_and_valid_traffic_is_still_served(signed):
                 rss0, objects0 = _peak_rss_kib(), len(gc.get_objects())
             if part == "traced":
                 tracemalloc.start()
+                gc.collect()  # live heap only: garbage awaiting collection is not a leak
                 mem0, _ = tracemalloc.get_traced_memory()
             for data in bulk_inputs(rng, n, safe=safe):
                 rig.feed(data)
             rig.flush()
+        gc.collect()
         mem1, _ = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        gc.collect()
         rss1, objects1 = _peak_rss_kib(), len(gc.get_objects())
         elapsed = time.perf_counter() - t0
         after = _vehicle_state(rig.sim)
@@ -228,10 +229,6 @@ def test_fuzzed_inputs_change_nothing_and_valid_traffic_is_still_served(signed):
         assert min(rig.heartbeats) >= expected, rig.heartbeats
         _serve_valid_traffic(rig, key)
         assert objects1 - objects0 < 1000, (objects0, objects1)
-        if signed:
-            # pymavlink keeps one timestamp per (link, sysid, compid) of every forged signature:
-            # a known leak, asserted in test_faults_signing.py; not repeated here
-            return
         # flat: < 8 bytes of live Python heap per input while traced, no object build-up, and
         # the process's peak RSS grew by less than 4 MiB over the second part of the run
         assert mem1 - mem0 < 8 * traced, f"heap grew {(mem1 - mem0) / 1024:.0f} KiB"
