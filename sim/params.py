@@ -98,7 +98,7 @@ class TetherParams(_Model):
     N = 5 and 20 (tension 3.98..4.02 N, angle 69.5..70.3 deg). What N buys is the shape of a
     sagging or slack tether (1 m links at N = 5) and the tether's own dynamics (transverse waves,
     not in the paper's mass-less model). Cost grows linearly, about 3 us per link per step
-    (``bench/physics.py``: 82 us per step at N = 5, 51x real time, against 98 us, 42x, at N = 10,
+    (``bench/physics.py``: 77 us per step at N = 5, 54x real time, against 96 us, 44x, at N = 10,
     on the shared 2-core machine): N = 5 is the one that keeps the world above 50x real time.
     Chains of 1..40 links (``sim.tether.MAX_SEGMENTS``); ``solver_iterations`` 10: the pin at the
     drone and the rover's wheel contacts are the only constraints the iterative solver has left.
