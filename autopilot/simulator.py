@@ -295,9 +295,10 @@ def _ports(text: str, what: str) -> tuple[int, int]:
         a, b = (int(x) for x in text.split(","))
     except ValueError:
         raise SystemExit(f"{what}: expected two ports 'OFFBOARD,GCS', got {text!r}") from None
-    for p in (a, b):
-        if not 0 < p < 65536:
-            raise SystemExit(f"{what}: expected ports in 1..65535, got {p}")
+    if not 0 < a < 65536:
+        raise SystemExit(f"{what}: expected the OFFBOARD port in 1..65535, got {a}")
+    if not 0 <= b < 65536:
+        raise SystemExit(f"{what}: expected the GCS port in 1..65535, or 0 for none, got {b}")
     return a, b
 
 
@@ -305,8 +306,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tetherkite sim", description=__doc__.split("\n")[0])
     p.add_argument("scenario", nargs="?", help="packaged scenario name or TOML file")
     p.add_argument("--lockstep", action="store_true", help="step only when setpoints arrive")
-    p.add_argument("--drone-ports", default="14540,14550", help="OFFBOARD,GCS destination ports")
-    p.add_argument("--rover-ports", default="14541,14551", help="OFFBOARD,GCS destination ports")
+    p.add_argument(
+        "--drone-ports", default="14540,14550", help="OFFBOARD,GCS destination ports (GCS 0: none)"
+    )
+    p.add_argument(
+        "--rover-ports", default="14541,14551", help="OFFBOARD,GCS destination ports (GCS 0: none)"
+    )
     p.add_argument("--bind", default="127.0.0.1", help="local address (loopback by default)")
     p.add_argument("--truth-out", help="write truth.npz here at the end")
     p.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")

@@ -60,9 +60,12 @@ class MavlinkVehicle:
     ):
         self.sysid = sysid
         self.params = params
+        # A destination port of 0 is no link at all: a batch run with no ground station saves
+        # half of its sends (each datagram to a closed port also costs an ICMP round).
         self.links = [
             UdpLink(p, sysid, 1, bind=bind, signing_key=signing_key, link_id=i)
             for i, p in enumerate(ports)
+            if p
         ]
         self.commander = Commander(params, self.kind)
         self.streams = StreamScheduler(self.stream_defaults_hz)

@@ -32,10 +32,10 @@ from tetherkite.scenario import load_scenario, scenario_path  # noqa: E402
 
 
 def closed_loop_seconds(scenario: Path, folder: Path) -> float:
-    a, b, c, d = free_udp_ports(4)
+    a, c = free_udp_ports(2)  # no ground-station links, as `tetherkite run` has none
     sim = subprocess.Popen(
         [sys.executable, "-m", "tetherkite", "sim", str(scenario), "--lockstep"]
-        + ["--drone-ports", f"{a},{b}", "--rover-ports", f"{c},{d}"],
+        + ["--drone-ports", f"{a},0", "--rover-ports", f"{c},0"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

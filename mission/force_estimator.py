@@ -31,21 +31,41 @@ def drone_force_from_loadcell(loadcell_force) -> np.ndarray:
 
 
 class ForceEstimator:
-    """Three independent constant-velocity Kalman filters, one per axis of W."""
+    """Three independent constant-velocity Kalman filters, one per axis of W.
+
+    They run as one filterpy ``KalmanFilter`` over the state [F_x, dF_x, F_y, dF_y, F_z, dF_z]
+    with block-diagonal F, Q, H, R and P: the same arithmetic as three separate per-axis filters
+    (the blocks never couple), at a third of filterpy's per-call cost, which is paid at the load
+    cell's rate inside the control loop.
+    """
 
     def __init__(self, cfg: ForceEstimatorConfig | None = None):
         self.cfg = cfg or ForceEstimatorConfig()
-        self._filters = [self._make_filter() for _ in range(3)]
+        self._kf = self._make_filter()
+        self._models: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self.t_last: float | None = None
         self.samples = 0
         self.rejected = 0
 
     def _make_filter(self) -> KalmanFilter:
-        kf = KalmanFilter(dim_x=2, dim_z=1)
-        kf.H = np.array([[1.0, 0.0]])
-        kf.R = np.array([[self.cfg.measurement_noise**2]])
-        kf.P = np.diag([self.cfg.measurement_noise**2, self.cfg.initial_rate_std**2])
+        kf = KalmanFilter(dim_x=6, dim_z=3)
+        kf.H = np.kron(np.eye(3), np.array([[1.0, 0.0]]))
+        kf.R = np.eye(3) * self.cfg.measurement_noise**2
+        kf.P = np.kron(
+            np.eye(3), np.diag([self.cfg.measurement_noise**2, self.cfg.initial_rate_std**2])
+        )
         return kf
+
+    def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(F, Q) over an interval dt, cached: the load cell's interval hardly ever changes."""
+        model = self._models.get(dt)
+        if model is None:
+            f = np.array([[1.0, dt], [0.0, 1.0]])
+            q = Q_continuous_white_noise(dim=2, dt=dt, spectral_density=self.cfg.process_noise)
+            model = (np.kron(np.eye(3), f), np.kron(np.eye(3), q))
+            if len(self._models) < 64:
+                self._models[dt] = model
+        return model
 
     @property
     def ready(self) -> bool:
@@ -65,8 +85,7 @@ class ForceEstimator:
             self.rejected += 1
             return False
         if self.t_last is None:
-            for kf, zi in zip(self._filters, z, strict=True):
-                kf.x = np.array([[zi], [0.0]])
+            self._kf.x = np.array([[z[0]], [0.0], [z[1]], [0.0], [z[2]], [0.0]])
             self.t_last = t
             self.samples += 1
             return True
@@ -75,12 +94,9 @@ class ForceEstimator:
             self.rejected += 1
             return False
         if dt > 0.0:
-            f = np.array([[1.0, dt], [0.0, 1.0]])
-            q = Q_continuous_white_noise(dim=2, dt=dt, spectral_density=self.cfg.process_noise)
-            for kf in self._filters:
-                kf.predict(F=f, Q=q)
-        for kf, zi in zip(self._filters, z, strict=True):
-            kf.update(np.array([[zi]]))
+            f, q = self._model(dt)
+            self._kf.predict(F=f, Q=q)
+        self._kf.update(z.reshape(3, 1))
         self.t_last = t
         self.samples += 1
         return True
@@ -90,8 +106,8 @@ class ForceEstimator:
 
         Before the first sample both are zero (check ``ready``).
         """
-        force = np.array([kf.x[0, 0] for kf in self._filters])
-        rate = np.array([kf.x[1, 0] for kf in self._filters])
+        x = self._kf.x[:, 0]
+        force, rate = x[0::2].copy(), x[1::2].copy()
         if self.t_last is None:
             return np.zeros(3), np.zeros(3)
         if t is not None and t > self.t_last:
@@ -100,4 +116,4 @@ class ForceEstimator:
 
     def rate_std(self) -> np.ndarray:
         """Standard deviation of the rate estimate per axis, N/s."""
-        return np.array([math.sqrt(kf.P[1, 1]) for kf in self._filters])
+        return np.sqrt(np.diag(self._kf.P)[1::2])

@@ -110,6 +110,18 @@ def _jsonable(obj):
     return obj
 
 
+def _numpy_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
 class JsonlLog:
     """One JSON object per line (the fuzzy decisions of each tick)."""
 
@@ -118,7 +130,14 @@ class JsonlLog:
         self.lines = 0
 
     def write(self, record: Mapping[str, object]) -> None:
-        self._file.write(json.dumps(_jsonable(dict(record)), separators=(",", ":")) + "\n")
+        try:
+            # fast path: numpy scalars and arrays converted only where they occur
+            line = json.dumps(
+                record, separators=(",", ":"), default=_numpy_default, allow_nan=False
+            )
+        except ValueError:  # a NaN or inf somewhere: written as null
+            line = json.dumps(_jsonable(dict(record)), separators=(",", ":"))
+        self._file.write(line + "\n")
         self._file.flush()
         self.lines += 1
 

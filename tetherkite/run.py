@@ -84,8 +84,10 @@ def run_processes(
     """Start mission and sim, follow the sim's progress lines, wait for both; kill both on
     Ctrl-C or on a timeout. Returns exit codes and wall time."""
     scenario_file = run_dir / "scenario.toml"
-    ports = free_udp_ports(4)
-    sim_cmd, mission_cmd = commands(scenario_file, run_dir, ports)
+    # No ground-station links: their ports would be random, so nobody could listen, and every
+    # datagram to a closed port costs the simulator a send and the kernel an ICMP reply.
+    drone_port, rover_port = free_udp_ports(2)
+    sim_cmd, mission_cmd = commands(scenario_file, run_dir, [drone_port, 0, rover_port, 0])
     timeout = timeout if timeout is not None else 120.0 + 20.0 * scenario.duration
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     started = time.perf_counter()
@@ -121,7 +123,7 @@ def run_processes(
         "sim_rc": sim_rc,
         "mission_rc": mission_rc,
         "wall_s": time.perf_counter() - started,
-        "ports": ports,
+        "ports": [drone_port, rover_port],
     }
 
 
