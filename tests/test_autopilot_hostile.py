@@ -5,6 +5,7 @@ and valid traffic keeps being served."""
 
 import math
 import random
+import time
 
 import numpy as np
 import pytest
@@ -22,6 +23,22 @@ def _valid_packets(probe):
         mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3),
     ]
     return [bytes(m.pack(probe.mav)) for m in msgs]
+
+
+def _drained(sim, timeout: float = 30.0) -> None:
+    """Wait until the simulator has read the flood: its datagram counters stop moving.
+
+    On a loaded machine the sim thread drains 10,000 datagrams more slowly than they are sent,
+    and what comes next must not be lost in a full socket buffer (UDP drops it, as it should)."""
+    end = time.monotonic() + timeout
+    last, since = None, time.monotonic()
+    while time.monotonic() < end:
+        n = sum(link.datagrams for v in sim.vehicles for link in v.links)
+        if n != last:
+            last, since = n, time.monotonic()
+        elif time.monotonic() - since > 0.3:
+            return
+        time.sleep(0.05)
 
 
 def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
@@ -50,6 +67,7 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
         if i % 500 == 0:
             drone.recv(0.0)
             rover.recv(0.0)
+    _drained(sim)
 
     nan = float("nan")
     bad = [
