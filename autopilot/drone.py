@@ -93,6 +93,7 @@ class DroneFirmware(MavlinkVehicle):
         self.state = None
         self.home_ned = np.zeros(3)
         self._psi_track: float | None = None
+        self._sp_euler: tuple[AttitudeSetpoint | None, tuple] = (None, (0.0, 0.0, 0.0))
         self._vz_loop: VerticalSpeedLoop | None = None
         self._hold: PositionHold | None = None
         self._landed_since: float | None = None
@@ -221,9 +222,11 @@ class DroneFirmware(MavlinkVehicle):
         max_tilt = self.params.max_tilt
         p_frd, q_frd, r_frd = sp.body_rates
         if sp.q is not None:
-            phi_d, theta_d, psi_d = frames.paper_euler_from_matrix(
-                frames.mavlink_quat_to_sim_matrix(sp.q)
-            )
+            # a setpoint arrives at the control rate but is used at every physics step
+            if self._sp_euler[0] is not sp:
+                euler = frames.paper_euler_from_matrix(frames.mavlink_quat_to_sim_matrix(sp.q))
+                self._sp_euler = (sp, euler)
+            phi_d, theta_d, psi_d = self._sp_euler[1]
         else:
             # attitude ignored: body rates only, integrated on the held target
             phi_d = self.target.phi + (p_frd or 0.0) * dt

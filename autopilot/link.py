@@ -126,6 +126,10 @@ def parse_signing_key(text: str | None) -> bytes | None:
     return key
 
 
+# Batched datagrams stay under a typical Ethernet MTU so they are never fragmented on a real link.
+MAX_BATCH_DATAGRAM = 1400
+
+
 class _SocketWriter:
     """The file object pymavlink writes packed messages to."""
 
@@ -163,6 +167,7 @@ class UdpLink:
         self.send_errors = 0
         self.datagrams = 0
         self.signed = signing_key is not None
+        self._batch: list[bytes] | None = None
         if signing_key is not None:
             s = self.mav.signing
             s.secret_key = signing_key
@@ -185,11 +190,37 @@ class UdpLink:
         return self.sock.fileno()
 
     def send_raw(self, buf: bytes) -> None:
+        if self._batch is not None:
+            self._batch.append(bytes(buf))
+            return
+        self._sendto(buf)
+
+    def _sendto(self, buf: bytes) -> None:
         try:
             self.sock.sendto(buf, self.peer or self.dest)
         except OSError:
             # nobody listening (ICMP unreachable) is normal for a UDP autopilot
             self.send_errors += 1
+
+    def begin_batch(self) -> None:
+        """Collect what is sent until :meth:`flush`, which sends it in as few datagrams as fit.
+
+        MAVLink over UDP may carry several frames in one datagram (every parser reads a byte
+        stream). The lockstep clock sends a tick's telemetry this way: one wake-up of the client
+        per link and tick instead of one per message. Real time sends each frame at once."""
+        if self._batch is None:
+            self._batch = []
+
+    def flush(self) -> None:
+        frames, self._batch = self._batch, None
+        buf = b""
+        for frame in frames or ():
+            if buf and len(buf) + len(frame) > MAX_BATCH_DATAGRAM:
+                self._sendto(buf)
+                buf = b""
+            buf += frame
+        if buf:
+            self._sendto(buf)
 
     def send(self, msg) -> None:
         """Pack and send one pymavlink message object (sequence and signature added here).

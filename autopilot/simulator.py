@@ -235,12 +235,15 @@ class Simulator:
             v.publish_due(self.t)
         while not stop.is_set():
             t_k = self._tick_time(self.tick)
+            for v in self.vehicles:
+                v.begin_batch()  # the tick's telemetry leaves in one go, marker last
             while self.t < t_k - 1e-9:
                 self.physics_step()
             self._record_tick()
             tick_ms = int(round(1000.0 * t_k))
             for v in self.vehicles:
                 v.tick_marker(t_k)
+                v.flush()
             if self.t >= end - 1e-9:
                 break
             self._wait_setpoints(tick_ms, stop)

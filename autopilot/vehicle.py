@@ -111,6 +111,14 @@ class MavlinkVehicle:
         for lk in [link] if link is not None else self.links:
             lk.send(msg)
 
+    def begin_batch(self) -> None:
+        for lk in self.links:
+            lk.begin_batch()
+
+    def flush(self) -> None:
+        for lk in self.links:
+            lk.flush()
+
     def statustext(self, text: str, severity: int = SEVERITY_INFO) -> None:
         if text:
             self.send(mavlink2.MAVLink_statustext_message(severity, text[:50].encode()))
