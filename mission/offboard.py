@@ -210,6 +210,23 @@ class OffboardMission:
                 break
             self._pump(0.05)
 
+    def _stream_requests(self) -> list[tuple[str, int, float]]:
+        """SET_MESSAGE_INTERVAL requests (link, message id, interval µs; -1 stops a stream).
+
+        The loop needs the drone's attitude and both positions at the control rate; the rover's
+        heading only for the log; the attitude quaternion and target it never reads, so they are
+        stopped (PX4 streams per link, so a ground station elsewhere keeps its own)."""
+        tick = 1e6 / self.cfg.control_hz
+        m = mavlink
+        return [
+            ("drone", m.MAVLINK_MSG_ID_ATTITUDE, tick),
+            ("drone", m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, tick),
+            ("drone", m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, -1),
+            ("drone", m.MAVLINK_MSG_ID_ATTITUDE_TARGET, -1),
+            ("rover", m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, tick),
+            ("rover", m.MAVLINK_MSG_ID_ATTITUDE, max(tick, 1e5)),
+        ]
+
     def _fresh_telemetry(self) -> bool:
         """Both vehicles heard within `telemetry_timeout` wall seconds (always, in lockstep,
         where the simulator waits for us)."""
@@ -260,17 +277,10 @@ class OffboardMission:
                 PX4_MAIN_AUTO,
                 PX4_SUB_LOITER,
             )
-            interval_us = 1e6 / cfg.control_hz
-            streams = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
-            for link in ("drone", "rover"):
-                for msg_id in streams:
-                    self._command(
-                        f"interval {msg_id}",
-                        link,
-                        MAV_CMD_SET_MESSAGE_INTERVAL,
-                        msg_id,
-                        interval_us,
-                    )
+            for link, msg_id, interval_us in self._stream_requests():
+                self._command(
+                    f"interval {msg_id}", link, MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval_us
+                )
             sysid, compid = self._target("drone")
             self.links["drone"].send(
                 mavlink.MAVLink_param_request_read_message(sysid, compid, b"MPC_THR_HOVER", -1)
