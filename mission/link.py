@@ -21,9 +21,9 @@ from collections.abc import Iterable
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from tetherkite.mavlink_signing import VerifyingMAVLink, signing_clock  # noqa: E402
+
 MAX_DATAGRAM = 65535
-# Signing timestamps count 10 µs units from 2015-01-01 (MAVLink 2 signing spec).
-_SIGNING_EPOCH = 1420070400
 
 
 class LinkError(ValueError):
@@ -112,7 +112,8 @@ class MavLink:
             self._sock.bind(("127.0.0.1" if host.startswith("127.") else "0.0.0.0", 0))
             self.peer = (host, port)
         self._sock.setblocking(False)
-        self._mav = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
+        # signatures verified before any timestamp is kept (tetherkite.mavlink_signing)
+        self._mav = VerifyingMAVLink(None, srcSystem=source_system, srcComponent=source_component)
         self._mav.robust_parsing = True
         self._tlog = tlog
         self.bad_frames = 0
@@ -125,7 +126,7 @@ class MavLink:
             sig.secret_key = signing_key
             sig.link_id = 0
             sig.sign_outgoing = True
-            sig.timestamp = int((max(time.time(), _SIGNING_EPOCH) - _SIGNING_EPOCH) * 1e5)
+            sig.timestamp = signing_clock()
             # The vehicle signs its telemetry too; unsigned frames from it are not trusted.
             sig.allow_unsigned_callback = lambda _mav, _msgid: False
 
