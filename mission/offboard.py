@@ -39,7 +39,10 @@ MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 PX4_MAIN_AUTO, PX4_SUB_LOITER, PX4_MAIN_OFFBOARD = 4, 3, 6
-ACCEPTED = 0
+ACCEPTED, TEMPORARILY_REJECTED = 0, 1
+# A command is re-sent every 0.5 s of vehicle time until acknowledged: 20 tries give a lossy
+# link (where command or ack may be lost) and a vehicle that is not ready yet 10 s.
+COMMAND_TRIES = 20
 
 # SET_ATTITUDE_TARGET type_mask bits (common.xml ATTITUDE_TARGET_TYPEMASK)
 IGNORE_ROLL_RATE, IGNORE_PITCH_RATE, IGNORE_YAW_RATE = 1, 2, 4
@@ -144,7 +147,7 @@ class OffboardMission:
         for p in self._pending:
             if now - p.sent_at < 0.5:
                 continue
-            if p.tries >= 10:
+            if p.tries >= COMMAND_TRIES:
                 raise MissionError(f"{p.link}: {p.name} was not accepted after {p.tries} tries")
             sysid, compid = self._target(p.link)
             self.links[p.link].send(
@@ -159,11 +162,10 @@ class OffboardMission:
             result = queue.pop(0) if queue else None
             if result is None:
                 keep.append(p)
+            elif result == TEMPORARILY_REJECTED:
+                keep.append(p)  # e.g. OFFBOARD before the vehicle counts our stream: ask again
             elif result != ACCEPTED:
-                p.sent_at = -math.inf if result == 1 else p.sent_at  # TEMPORARILY_REJECTED: retry
-                if result != 1:
-                    raise MissionError(f"{p.link}: {p.name} refused with MAV_RESULT {result}")
-                keep.append(p)
+                raise MissionError(f"{p.link}: {p.name} refused with MAV_RESULT {result}")
         self._pending = keep
 
     # ---------------------------------------------------------------- the loop
