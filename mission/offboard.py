@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mission import frames
+from mission import frames, setpoints
 from mission.config import MissionConfig
 from mission.controllers import ControlInputs, make_controller
 from mission.force_estimator import ForceEstimator
@@ -43,12 +43,6 @@ ACCEPTED, TEMPORARILY_REJECTED = 0, 1
 # A command is re-sent every 0.5 s of vehicle time until acknowledged: 20 tries give a lossy
 # link (where command or ack may be lost) and a vehicle that is not ready yet 10 s.
 COMMAND_TRIES = 20
-
-# SET_ATTITUDE_TARGET type_mask bits (common.xml ATTITUDE_TARGET_TYPEMASK)
-IGNORE_ROLL_RATE, IGNORE_PITCH_RATE, IGNORE_YAW_RATE = 1, 2, 4
-# SET_POSITION_TARGET_LOCAL_NED: use velocity only (ignore position, acceleration, yaw, yaw rate)
-VELOCITY_ONLY_MASK = 0b0000_1101_1100_0111
-MAV_FRAME_LOCAL_NED = 1
 
 
 def _w(v_ned: np.ndarray) -> np.ndarray:
@@ -378,40 +372,11 @@ class OffboardMission:
             att = (cmd.roll, cmd.pitch, cmd.yaw if cmd.yaw is not None else yaw)
             yaw_rate = cmd.yaw_rate
             thrust = min(1.0, max(0.0, cmd.thrust_force / max_thrust))
-        q = frames.attitude_target_quaternion(*att)
-        mask = IGNORE_ROLL_RATE | IGNORE_PITCH_RATE
-        body_yaw_rate = 0.0
-        if yaw_rate is None:
-            mask |= IGNORE_YAW_RATE
-        else:
-            body_yaw_rate = frames.yaw_rate_ned_from_paper(float(yaw_rate))
-        dsys, dcomp = self._target("drone")
         self.links["drone"].send(
-            mavlink.MAVLink_set_attitude_target_message(
-                boot_ms, dsys, dcomp, mask, [float(c) for c in q], 0.0, 0.0, body_yaw_rate, thrust
-            )
+            setpoints.attitude_target(boot_ms, self._target("drone"), att, thrust, yaw_rate)
         )
-        v_ned = frames.enu_to_ned(np.array([ref_vel[0], ref_vel[1], 0.0]))
-        rsys, rcomp = self._target("rover")
         self.links["rover"].send(
-            mavlink.MAVLink_set_position_target_local_ned_message(
-                boot_ms,
-                rsys,
-                rcomp,
-                MAV_FRAME_LOCAL_NED,
-                VELOCITY_ONLY_MASK,
-                0.0,
-                0.0,
-                0.0,
-                float(v_ned[0]),
-                float(v_ned[1]),
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            )
+            setpoints.rover_velocity_target(boot_ms, self._target("rover"), ref_vel)
         )
         self._log(t, drone, rover, inputs, cmd, att, yaw_rate, thrust, point, ref_vel, rover_yaw)
 

@@ -1,0 +1,68 @@
+"""The two setpoint messages the ground client sends, built as PX4 reads them.
+
+- SET_ATTITUDE_TARGET: quaternion rotating LOCAL_NED into body FRD from the paper's attitude
+  (φ, θ, ψ in W/FLU, Eq. 3), thrust normalised 0..1, the body roll and pitch rates ignored, the
+  yaw rate given (the paper's experiment commands a yaw *rate*) or ignored.
+- SET_POSITION_TARGET_LOCAL_NED: a velocity in the plane for the rover (position, acceleration,
+  yaw and yaw rate ignored), the Eq. 20 reference velocity.
+
+Only fields and mask bits PX4 accepts are used, so the same client can fly PX4.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mission import frames
+from mission.link import mavlink
+
+# SET_ATTITUDE_TARGET type_mask bits (common.xml ATTITUDE_TARGET_TYPEMASK)
+IGNORE_ROLL_RATE, IGNORE_PITCH_RATE, IGNORE_YAW_RATE = 1, 2, 4
+# POSITION_TARGET_TYPEMASK: x y z (bits 0-2), accelerations (6-8), yaw (10), yaw rate (11)
+# ignored; vx vy vz (3-5) used.
+VELOCITY_ONLY_MASK = 0b0000_1101_1100_0111
+MAV_FRAME_LOCAL_NED = 1
+
+
+def attitude_target(
+    boot_ms: int,
+    target: tuple[int, int],
+    attitude: tuple[float, float, float],
+    thrust: float,
+    yaw_rate: float | None = None,
+):
+    """SET_ATTITUDE_TARGET for the paper attitude (φ, θ, ψ) [rad], thrust 0..1, yaw rate [rad/s,
+    counter-clockwise about Z_W] or None."""
+    q = frames.attitude_target_quaternion(*attitude)
+    mask = IGNORE_ROLL_RATE | IGNORE_PITCH_RATE
+    body_yaw_rate = 0.0
+    if yaw_rate is None:
+        mask |= IGNORE_YAW_RATE
+    else:
+        body_yaw_rate = frames.yaw_rate_ned_from_paper(float(yaw_rate))
+    thrust = min(1.0, max(0.0, float(thrust)))
+    return mavlink.MAVLink_set_attitude_target_message(
+        boot_ms, *target, mask, [float(c) for c in q], 0.0, 0.0, body_yaw_rate, thrust
+    )
+
+
+def rover_velocity_target(boot_ms: int, target: tuple[int, int], velocity_w):
+    """SET_POSITION_TARGET_LOCAL_NED asking the rover for a plane velocity given in W [m/s]."""
+    v_ned = frames.enu_to_ned(np.array([velocity_w[0], velocity_w[1], 0.0]))
+    return mavlink.MAVLink_set_position_target_local_ned_message(
+        boot_ms,
+        *target,
+        MAV_FRAME_LOCAL_NED,
+        VELOCITY_ONLY_MASK,
+        0.0,
+        0.0,
+        0.0,
+        float(v_ned[0]),
+        float(v_ned[1]),
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    )
