@@ -1,0 +1,49 @@
+"""A real-time client whose simulator dies gives the vehicles up after `silence_timeout` (5 s)
+and exits 1 with the reason, instead of waiting forever on a clock that has stopped."""
+
+import signal
+import subprocess
+import sys
+import time
+
+from tetherkite.run import free_udp_ports
+
+
+def test_client_exits_when_the_vehicles_fall_silent(tmp_path):
+    drone, rover = free_udp_ports(2)
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "tetherkite", "sim", "smoke", "--duration", "60"]
+        + ["--drone-ports", f"{drone},0", "--rover-ports", f"{rover},0"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    mission = subprocess.Popen(
+        [sys.executable, "-m", "tetherkite", "mission", "smoke", "--log-dir", str(tmp_path)]
+        + ["--drone", f"udpin:127.0.0.1:{drone}", "--rover", f"udpin:127.0.0.1:{rover}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        # flying: rows are being written
+        deadline = time.monotonic() + 60
+        log = tmp_path / "log.csv"
+        while time.monotonic() < deadline:
+            if log.exists() and len(log.read_text().splitlines()) > 100:
+                break
+            time.sleep(0.2)
+        else:
+            raise AssertionError("the mission never flew")
+        sim.send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        _, err = mission.communicate(timeout=30)
+        waited = time.monotonic() - killed
+    finally:
+        for p in (sim, mission):
+            if p.poll() is None:
+                p.kill()
+    assert mission.returncode == 1, err
+    assert "no telemetry for 5 s" in err and "vehicle lost" in err
+    assert 4.5 <= waited <= 8.0, waited  # silence_timeout = 5 s, plus process exit
+    rows = log.read_text().splitlines()
+    assert rows[0].startswith("t,drone_mode") and len(rows) > 100  # nothing lost on the way out
