@@ -245,7 +245,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--video", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--video-size", default="640x480", help="WIDTHxHEIGHT of the video")
     ap.add_argument("--video-fps", type=float, default=25.0)
-    ap.add_argument("--workers", type=int, default=None, help="video render workers (all cores)")
+    ap.add_argument(
+        "--workers", type=int, default=None, help="video render workers (default: cores - 1)"
+    )
     ap.add_argument("--no-progress", action="store_true")
     return ap
 

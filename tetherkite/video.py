@@ -218,6 +218,45 @@ def _render_chunk(chunk: list[dict[str, Any]]) -> tuple[list[bytes], str]:
     return out, _SCENE.renderer_name
 
 
+def _encode(path: str, fourcc: str, fps: float, size: tuple[int, int], frames) -> None:
+    """Encoder process: write the raw BGR frames that arrive on ``frames`` until ``None``."""
+    w = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*fourcc), fps, size)
+    if not w.isOpened():
+        raise SystemExit(f"{path}: cv2.VideoWriter could not open {fourcc}")
+    width, height = size
+    try:
+        while (raw := frames.get()) is not None:
+            w.write(np.frombuffer(raw, np.uint8).reshape(height, width, 3))
+    finally:
+        w.release()
+
+
+class _ProcessWriter:
+    """A cv2.VideoWriter in a process of its own, fed through a bounded queue.
+
+    VP9 costs about 40 ms a 640x480 frame here, as much as rendering it: encoding the WebM beside
+    the rendering instead of after it in the same process nearly halves the video's wall time."""
+
+    def __init__(self, path: Path, fourcc: str, fps: float, size: tuple[int, int]):
+        ctx = mp.get_context("spawn")
+        self.path = path
+        self.queue = ctx.Queue(maxsize=16)
+        self.proc = ctx.Process(
+            target=_encode, args=(str(path), fourcc, fps, size, self.queue), daemon=True
+        )
+        self.proc.start()
+
+    def write(self, img: np.ndarray) -> None:
+        self.queue.put(img.tobytes())
+
+    def release(self) -> None:
+        if self.proc.is_alive():
+            self.queue.put(None)
+        self.proc.join(timeout=600)
+        if self.proc.exitcode != 0:
+            raise RuntimeError(f"{self.path}: the encoder process failed ({self.proc.exitcode})")
+
+
 def render_video(
     run_dir: str | Path,
     *,
@@ -239,7 +278,9 @@ def render_video(
         raise ValueError(f"size: expected even width >= 64 and height >= 48, got {width}x{height}")
     if not fps > 0:
         raise ValueError(f"fps: expected > 0, got {fps}")
-    workers = max(1, int(workers or os.cpu_count() or 1))
+    # default: one core for the WebM encoder, the others render (measured on 2 cores: 8.9 frames/s
+    # with one renderer, 7.6 with two fighting the encoder for the cores)
+    workers = max(1, int(workers or (os.cpu_count() or 2) - 1))
     frames, scene = build_frames(run_dir, fps)
     notes = list(scene["notes"])
     codec = "VP90" if vp9_available() else "VP80"
@@ -248,13 +289,14 @@ def render_video(
     writers, files = [], []
     if write:
         out.mkdir(parents=True, exist_ok=True)
-        for name, fourcc in (("video.mp4", "mp4v"), ("video.webm", codec)):
-            path = out / name
-            w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), fps, (width, height))
-            if not w.isOpened():
-                raise RuntimeError(f"{path}: cv2.VideoWriter could not open {fourcc}")
-            writers.append(w)
-            files.append(path)
+        path = out / "video.mp4"
+        w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
+        if not w.isOpened():
+            raise RuntimeError(f"{path}: cv2.VideoWriter could not open mp4v")
+        writers.append(w)
+        files.append(path)
+        writers.append(_ProcessWriter(out / "video.webm", codec, fps, (width, height)))
+        files.append(out / "video.webm")
     chunks = [frames[i : i + CHUNK] for i in range(0, len(frames), CHUNK)]
     started = time.perf_counter()
     renderer = "?"
@@ -327,7 +369,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--height", type=int, default=480)
     parser.add_argument("--fps", type=float, default=25.0)
-    parser.add_argument("--workers", type=int, default=None, help="default: all cores")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="default: cores - 1 (the WebM encoder has its own)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="folder for the videos")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
