@@ -27,6 +27,30 @@ class AttitudeTarget:
     psi_rate: float = 0.0
 
 
+def pd_axes(
+    target: AttitudeTarget,
+    eta: tuple[float, float, float],
+    eta_rate: tuple[float, float, float],
+    k_p: tuple[float, float, float],
+    k_d: tuple[float, float, float],
+) -> tuple[float, float, float]:
+    """(d_omega_phi, d_omega_theta, d_omega_psi) of Eq. 30-32 in plain floats.
+
+    d_omega^phi = k^p_phi (phi^d - phi) + k^d_phi (phi_dot^d - phi_dot)   (30)
+    d_omega^theta, d_omega^psi likewise (31, 32). The yaw error is wrapped to (-pi, pi] so that a
+    target across the +-pi seam turns the short way. The firmware calls this at the physics rate.
+    """
+    phi, theta, psi = eta
+    p, q, r = eta_rate
+    kp0, kp1, kp2 = k_p
+    kd0, kd1, kd2 = k_d
+    return (
+        kp0 * (target.phi - phi) + kd0 * (target.phi_rate - p),
+        kp1 * (target.theta - theta) + kd1 * (target.theta_rate - q),
+        kp2 * wrap_pi(target.psi - psi) + kd2 * (target.psi_rate - r),
+    )
+
+
 def pd_rotor_deviation(
     target: AttitudeTarget,
     eta: tuple[float, float, float],
@@ -34,15 +58,9 @@ def pd_rotor_deviation(
     k_p: tuple[float, float, float],
     k_d: tuple[float, float, float],
 ) -> np.ndarray:
-    """[d_omega_phi, d_omega_theta, d_omega_psi] of Eq. 30-32.
-
-    d_omega^phi = k^p_phi (phi^d - phi) + k^d_phi (phi_dot^d - phi_dot)   (30)
-    d_omega^theta, d_omega^psi likewise (31, 32). The yaw error is wrapped to (-pi, pi] so that a
-    target across the +-pi seam turns the short way.
-    """
-    phi, theta, psi = eta
-    err = np.array([target.phi - phi, target.theta - theta, wrap_pi(target.psi - psi)])
-    err_rate = np.array([target.phi_rate, target.theta_rate, target.psi_rate]) - np.asarray(
-        eta_rate, dtype=float
-    )
-    return np.asarray(k_p, dtype=float) * err + np.asarray(k_d, dtype=float) * err_rate
+    """[d_omega_phi, d_omega_theta, d_omega_psi] of Eq. 30-32 (:func:`pd_axes`) as an array."""
+    rate = [float(c) for c in eta_rate]
+    k_p = [float(c) for c in k_p]
+    k_d = [float(c) for c in k_d]
+    eta = [float(c) for c in eta]
+    return np.array(pd_axes(target, eta, rate, k_p, k_d))

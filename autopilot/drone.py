@@ -22,10 +22,10 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from autopilot import frames
-from autopilot.attitude import AttitudeTarget, pd_rotor_deviation
+from autopilot.attitude import AttitudeTarget, pd_axes
 from autopilot.commander import LAND, LOITER, OFFBOARD, Mode
 from autopilot.flight_modes import PositionHold, VerticalSpeedLoop
-from autopilot.mixer import hover_speed, max_thrust, mix
+from autopilot.mixer import hover_speed, max_thrust, mix_rotors
 from autopilot.paramtable import drone_entries
 from autopilot.setpoints import (
     ATT_THROTTLE_IGNORE,
@@ -93,12 +93,21 @@ class DroneFirmware(MavlinkVehicle):
         self.state = None
         self.home_ned = np.zeros(3)
         self._psi_track: float | None = None
-        self._sp_euler: tuple[AttitudeSetpoint | None, tuple] = (None, (0.0, 0.0, 0.0))
+        # what depends only on the setpoint (50 Hz), kept for the physics steps (240 Hz) using it
+        self._sp_cache: AttitudeSetpoint | None = None
+        self._sp_fixed: tuple = ()
+        self._sp_target: AttitudeTarget | None = None
+        self._sp_tilt = math.nan
         self._vz_loop: VerticalSpeedLoop | None = None
         self._hold: PositionHold | None = None
         self._landed_since: float | None = None
         self.applied_setpoint_ms: int | None = None
-        self.rotor_speeds = np.zeros(4)
+        self.rotor_speeds: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+        # the attitude of the last observed state, computed once for every consumer (control,
+        # preflight, telemetry): rotation rows R_enu_flu, paper angles eta, FLU body rates
+        self.rot: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+        self.eta: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.rate_flu: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def _param_entries(self):
         return drone_entries(lambda: self.physics.hover_thrust, lambda: self.physics.max_thrust)
@@ -110,6 +119,9 @@ class DroneFirmware(MavlinkVehicle):
         if first:
             self.home_ned = frames.enu_to_ned(state.drone_pos)
         self.state = state
+        self.rot = rot = frames.quat_xyzw_rows(state.drone_quat.tolist())
+        self.eta = frames.paper_euler_from_rows(rot)
+        self.rate_flu = frames.body_rate_flu_rows(rot, state.drone_omega.tolist())
         if first and self.params.start_airborne:
             self.commander.armed = True
             self.commander.mode = LOITER
@@ -118,8 +130,7 @@ class DroneFirmware(MavlinkVehicle):
     def _preflight(self) -> tuple[bool, str]:
         if self.state is None:
             return False, "no state yet"
-        r = frames.quat_xyzw_to_matrix(self.state.drone_quat)
-        if r[2, 2] < math.cos(self.params.max_tilt):
+        if self.rot[8] < math.cos(self.params.max_tilt):
             return False, "vehicle not level"
         return True, ""
 
@@ -158,8 +169,7 @@ class DroneFirmware(MavlinkVehicle):
             self._vz_loop = VerticalSpeedLoop(self.physics.mass, p.vz_kp, p.vz_ki, f0)
         if mode == LOITER:
             self._hold = PositionHold(np.asarray(s.drone_pos, float).copy(), g=self.physics.gravity)
-        _, _, psi = frames.sim_paper_euler(s.drone_quat)
-        self.target = AttitudeTarget(psi=psi)
+        self.target = AttitudeTarget(psi=self.eta[2])
 
     # -- the control law ----------------------------------------------------------------
     def update(self, now: float) -> None:
@@ -183,55 +193,77 @@ class DroneFirmware(MavlinkVehicle):
             else:
                 self._landed_since = None
 
-    def control(self, dt: float) -> np.ndarray:
-        """Rotor speeds 1..4 [rad/s] for the next physics step."""
+    def control(self, dt: float) -> tuple[float, float, float, float]:
+        """Rotor speeds 1..4 [rad/s] for the next physics step (runs at the physics rate)."""
         s = self.state
         if s is None or not self.commander.armed:
-            self.rotor_speeds = np.zeros(4)
+            self.rotor_speeds = (0.0, 0.0, 0.0, 0.0)
             return self.rotor_speeds
         phys = self.physics
-        eta = frames.sim_paper_euler(s.drone_quat)
-        rate = frames.world_rate_to_body_flu(s.drone_quat, s.drone_omega)
+        eta = self.eta
         mode = self.commander.mode
-        tgt = self.target
-        if mode == OFFBOARD and self.setpoint is not None:
-            tgt = self._offboard_target(self.setpoint, eta, dt)
-            if self.setpoint.thrust is not None:
-                self.collective = self.setpoint.thrust * phys.max_thrust
-            self.applied_setpoint_ms = self.setpoint.time_boot_ms
+        sp = self.setpoint
+        if mode == OFFBOARD and sp is not None:
+            tgt = self._offboard_target(sp, eta, dt)
+            if sp.thrust is not None:
+                self.collective = sp.thrust * phys.max_thrust
+            self.applied_setpoint_ms = sp.time_boot_ms
         elif mode in (LAND, LOITER) and self._vz_loop is not None:
-            r = frames.quat_xyzw_to_matrix(s.drone_quat)
             vz_target = -self.params.land_speed
             phi_d = theta_d = 0.0
+            vz = float(s.drone_vel[2])
             if mode == LOITER and self._hold is not None:
                 phi_d, theta_d, vz_target = self._hold.update(
                     s.drone_pos, s.drone_vel, eta[2], dt, self.params.max_tilt
                 )
-            self.collective = self._vz_loop.update(
-                vz_target, float(s.drone_vel[2]), dt, float(r[2, 2]), phys.max_thrust
-            )
+            self.collective = self._vz_loop.update(vz_target, vz, dt, self.rot[8], phys.max_thrust)
             tgt = AttitudeTarget(phi=phi_d, theta=theta_d, psi=self.target.psi)
         else:
-            tgt = AttitudeTarget(psi=self.target.psi)
+            tgt = self.target
+            if tgt.phi or tgt.theta or tgt.phi_rate or tgt.theta_rate or tgt.psi_rate:
+                tgt = AttitudeTarget(psi=tgt.psi)
         self.target = tgt
-        dev = pd_rotor_deviation(tgt, eta, rate, self.params.k_eta_p, self.params.k_eta_d)
-        self.rotor_speeds = mix(hover_speed(self.collective, phys.k_f), dev, phys.max_rotor_speed)
+        p = self.params
+        d_phi, d_theta, d_psi = pd_axes(tgt, eta, self.rate_flu, p.k_eta_p, p.k_eta_d)
+        self.rotor_speeds = mix_rotors(
+            hover_speed(self.collective, phys.k_f), d_phi, d_theta, d_psi, phys.max_rotor_speed
+        )
         return self.rotor_speeds
 
     def _offboard_target(self, sp: AttitudeSetpoint, eta, dt: float) -> AttitudeTarget:
-        max_tilt = self.params.max_tilt
         p_frd, q_frd, r_frd = sp.body_rates
         if sp.q is not None:
-            # a setpoint arrives at the control rate but is used at every physics step
-            if self._sp_euler[0] is not sp:
-                euler = frames.paper_euler_from_matrix(frames.mavlink_quat_to_sim_matrix(sp.q))
-                self._sp_euler = (sp, euler)
-            phi_d, theta_d, psi_d = self._sp_euler[1]
+            max_tilt = self.params.max_tilt
+            if self._sp_cache is not sp or self._sp_tilt != max_tilt:
+                # a setpoint arrives at the control rate but is used at every physics step:
+                # its angles, clipped (MPC_TILTMAX_AIR may change any time), and rates, once
+                phi_d, theta_d, psi_d = frames.paper_euler_from_matrix(
+                    frames.mavlink_quat_to_sim_matrix(sp.q)
+                )
+                self._sp_cache, self._sp_tilt = sp, max_tilt
+                self._sp_fixed = (
+                    min(max(phi_d, -max_tilt), max_tilt),
+                    min(max(theta_d, -max_tilt), max_tilt),
+                    psi_d,
+                    p_frd or 0.0,
+                    -(q_frd or 0.0),
+                )
+                self._sp_target = None
+            phi_c, theta_c, psi_d, phi_rate, theta_rate = self._sp_fixed
+            if r_frd is None:
+                self._psi_track = None
+                if self._sp_target is None:
+                    self._sp_target = AttitudeTarget(
+                        phi_c, theta_c, frames.wrap_pi(psi_d), phi_rate, theta_rate, 0.0
+                    )
+                return self._sp_target
         else:
             # attitude ignored: body rates only, integrated on the held target
-            phi_d = self.target.phi + (p_frd or 0.0) * dt
-            theta_d = self.target.theta - (q_frd or 0.0) * dt
+            max_tilt = self.params.max_tilt
+            phi_c = min(max(self.target.phi + (p_frd or 0.0) * dt, -max_tilt), max_tilt)
+            theta_c = min(max(self.target.theta - (q_frd or 0.0) * dt, -max_tilt), max_tilt)
             psi_d = self.target.psi - (r_frd or 0.0) * dt
+            phi_rate, theta_rate = p_frd or 0.0, -(q_frd or 0.0)
         psi_rate = 0.0
         if r_frd is not None:
             # yaw-rate mode: psi_dot^d = -r_frd (FRD z is down); psi^d integrates it
@@ -242,31 +274,24 @@ class DroneFirmware(MavlinkVehicle):
             psi_d = self._psi_track
         else:
             self._psi_track = None
-        return AttitudeTarget(
-            phi=float(np.clip(phi_d, -max_tilt, max_tilt)),
-            theta=float(np.clip(theta_d, -max_tilt, max_tilt)),
-            psi=frames.wrap_pi(psi_d),
-            phi_rate=p_frd or 0.0,
-            theta_rate=-(q_frd or 0.0),
-            psi_rate=psi_rate,
-        )
+        return AttitudeTarget(phi_c, theta_c, frames.wrap_pi(psi_d), phi_rate, theta_rate, psi_rate)
 
     # -- telemetry ----------------------------------------------------------------------
-    def _rates_frd(self):
-        s = self.state
-        return frames.flu_to_frd(frames.world_rate_to_body_flu(s.drone_quat, s.drone_omega))
+    def _rates_frd(self) -> tuple[float, float, float]:
+        p, q, r = self.rate_flu
+        return p, -q, -r
 
     def _msg_ATTITUDE(self):
         if self.state is None:
             return None
-        roll, pitch, yaw = frames.sim_attitude_frd(self.state.drone_quat)
+        roll, pitch, yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(self.rot))
         p, q, r = self._rates_frd()
         return mavlink2.MAVLink_attitude_message(self.time_boot_ms, roll, pitch, yaw, p, q, r)
 
     def _msg_ATTITUDE_QUATERNION(self):
         if self.state is None:
             return None
-        q = frames.sim_quat_to_mavlink(self.state.drone_quat)
+        q = frames.rows_to_quat_wxyz(frames.rows_enu_flu_to_ned_frd(self.rot))
         p, qq, r = self._rates_frd()
         return mavlink2.MAVLink_attitude_quaternion_message(
             self.time_boot_ms, *q, p, qq, r, [0.0, 0.0, 0.0, 0.0]
@@ -284,8 +309,8 @@ class DroneFirmware(MavlinkVehicle):
     def _msg_LOCAL_POSITION_NED(self):
         if self.state is None:
             return None
-        p = frames.enu_to_ned(self.state.drone_pos)
-        v = frames.enu_to_ned(self.state.drone_vel)
+        p = frames.enu_to_ned_floats(self.state.drone_pos.tolist())
+        v = frames.enu_to_ned_floats(self.state.drone_vel.tolist())
         return mavlink2.MAVLink_local_position_ned_message(self.time_boot_ms, *p, *v)
 
     def _msg_SYS_STATUS(self):

@@ -42,7 +42,23 @@ def max_thrust(k_f: float, max_rotor_speed: float) -> float:
     return 4.0 * k_f * max_rotor_speed**2
 
 
+def mix_rotors(
+    omega_h: float, d_phi: float, d_theta: float, d_psi: float, max_rotor_speed: float
+) -> tuple[float, float, float, float]:
+    """Rotor speeds 1..4 [rad/s] = omega_h + MIXER @ deviation, clipped to [0, w_max], in plain
+    floats (the firmware runs it at the physics rate; MIXER's entries are 0 and +-1, so the
+    sums below are the matrix product exactly)."""
+    top = max_rotor_speed
+    w = (
+        omega_h + (d_psi - d_theta),
+        omega_h + (d_phi - d_psi),
+        omega_h + (d_theta + d_psi),
+        omega_h + (-d_phi - d_psi),
+    )
+    return tuple(0.0 if v < 0.0 else top if v > top else v for v in w)
+
+
 def mix(omega_h: float, deviation: np.ndarray, max_rotor_speed: float) -> np.ndarray:
     """Rotor speeds 1..4 [rad/s] = omega_h + MIXER @ deviation, clipped to [0, w_max]."""
-    w = omega_h + MIXER @ np.asarray(deviation, dtype=float)
-    return np.clip(w, 0.0, max_rotor_speed)
+    d_phi, d_theta, d_psi = (float(c) for c in deviation)
+    return np.array(mix_rotors(float(omega_h), d_phi, d_theta, d_psi, float(max_rotor_speed)))

@@ -18,8 +18,8 @@ from autopilot import frames
 from autopilot.commander import OFFBOARD
 from autopilot.paramtable import rover_entries
 from autopilot.rover_control import (
-    paper_velocity,
-    tracker_velocity,
+    paper_velocity_xy,
+    tracker_velocity_xy,
     unicycle_command,
     wheel_speeds,
 )
@@ -64,7 +64,9 @@ class RoverFirmware(MavlinkVehicle):
         self.state = None
         self.home_ned = np.zeros(3)
         self.wheels = (0.0, 0.0)
-        self.v_ref = np.zeros(2)
+        self.v_ref: tuple[float, float] = (0.0, 0.0)
+        self._sp_cache: PositionSetpoint | None = None
+        self._sp_world: tuple = (None, None)
         self.tether_samples_sent = 0
         self.applied_setpoint_ms: int | None = None
 
@@ -80,10 +82,10 @@ class RoverFirmware(MavlinkVehicle):
             self.send(self._tether_message(sample))
 
     def _tether_message(self, sample):
-        f = frames.enu_to_ned(sample.force)
+        x, y, z = frames.enu_to_ned_floats(sample.force)
         self.tether_samples_sent += 1
         return mavlink2.MAVLink_debug_vect_message(
-            b"TETHER", int(round(float(sample.t) * 1e6)), float(f[0]), float(f[1]), float(f[2])
+            b"TETHER", int(round(float(sample.t) * 1e6)), x, y, z
         )
 
     def _on_setpoint_message(self, msg, now: float) -> bool:
@@ -103,30 +105,29 @@ class RoverFirmware(MavlinkVehicle):
         return not (self.commander.armed and self.commander.mode == OFFBOARD)
 
     def control(self, dt: float) -> tuple[float, float]:
-        """Wheel speeds (left, right) [rad/s]."""
+        """Wheel speeds (left, right) [rad/s] (runs at the physics rate)."""
         s = self.state
         if s is None or self.brake() or self.setpoint is None:
             self.wheels = (0.0, 0.0)
-            self.v_ref = np.zeros(2)
+            self.v_ref = (0.0, 0.0)
             return self.wheels
         sp = self.setpoint
-        # NED -> W (ENU): (n, e) -> (e, n)
-        goal = None if sp.position is None else (sp.position[1], sp.position[0])
-        vel = None if sp.velocity is None else (sp.velocity[1], sp.velocity[0])
+        if sp is not self._sp_cache:
+            # NED -> W (ENU): (n, e) -> (e, n), once per setpoint, not per physics step
+            goal = None if sp.position is None else (sp.position[1], sp.position[0])
+            vel = None if sp.velocity is None else (sp.velocity[1], sp.velocity[0])
+            self._sp_cache, self._sp_world = sp, (goal, vel)
+        goal, vel = self._sp_world
         p = self.params
+        px, py, _ = s.rover_pos.tolist()
         if p.rover_law == "paper":
-            v_ref = paper_velocity(s.rover_pos, goal, vel, p.k_g_p, p.k_g_d)
+            v_ref = paper_velocity_xy(px, py, goal, vel, p.k_g_p, p.k_g_d)
         else:
-            v_ref = tracker_velocity(
-                s.rover_pos,
-                goal,
-                vel,
-                p.rover_speed_gain,
-                p.rover_max_speed,
-                p.rover_accept_radius,
+            v_ref = tracker_velocity_xy(
+                px, py, goal, vel, p.rover_speed_gain, p.rover_max_speed, p.rover_accept_radius
             )
         self.v_ref = v_ref
-        _, _, yaw = frames.sim_paper_euler(s.rover_quat)
+        yaw = frames.paper_yaw_of_quat_xyzw(s.rover_quat.tolist())
         v, w = unicycle_command(v_ref, yaw, p.rover_heading_gain)
         ph = self.physics
         self.wheels = wheel_speeds(v, w, ph.wheel_radius, ph.track, ph.max_wheel_speed)
@@ -138,16 +139,17 @@ class RoverFirmware(MavlinkVehicle):
         s = self.state
         if s is None:
             return None
-        roll, pitch, yaw = frames.sim_attitude_frd(s.rover_quat)
-        rate = frames.flu_to_frd(frames.world_rate_to_body_flu(s.rover_quat, s.rover_omega))
-        return mavlink2.MAVLink_attitude_message(self.time_boot_ms, roll, pitch, yaw, *rate)
+        rot = frames.quat_xyzw_rows(s.rover_quat.tolist())
+        roll, pitch, yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))
+        p, q, r = frames.body_rate_flu_rows(rot, s.rover_omega.tolist())
+        return mavlink2.MAVLink_attitude_message(self.time_boot_ms, roll, pitch, yaw, p, -q, -r)
 
     def _msg_LOCAL_POSITION_NED(self):
         s = self.state
         if s is None:
             return None
-        p = frames.enu_to_ned(s.rover_pos)
-        v = frames.enu_to_ned(s.rover_vel)
+        p = frames.enu_to_ned_floats(s.rover_pos.tolist())
+        v = frames.enu_to_ned_floats(s.rover_vel.tolist())
         return mavlink2.MAVLink_local_position_ned_message(self.time_boot_ms, *p, *v)
 
     def _msg_SYS_STATUS(self):

@@ -22,38 +22,59 @@ import numpy as np
 from autopilot.frames import wrap_pi
 
 
-def tracker_velocity(pos, goal, velocity, k_p: float, max_speed: float, radius: float):
-    """Reference velocity of the rover's own tracker (W)."""
-    v = np.zeros(2)
+def tracker_velocity_xy(
+    px: float, py: float, goal, velocity, k_p: float, max_speed: float, radius: float
+) -> tuple[float, float]:
+    """Reference velocity (vx, vy) of the rover's own tracker (W), plain floats."""
+    vx = vy = 0.0
     if goal is not None:
-        err = np.asarray(goal, float) - np.asarray(pos[:2], float)
-        dist = float(np.linalg.norm(err))
-        if dist > radius:
-            v += err * k_p
+        ex, ey = goal[0] - px, goal[1] - py
+        if math.sqrt(ex * ex + ey * ey) > radius:
+            vx, vy = ex * k_p, ey * k_p
     if velocity is not None:
-        v += np.asarray(velocity, float)
-    speed = float(np.linalg.norm(v))
+        vx, vy = vx + velocity[0], vy + velocity[1]
+    speed = math.sqrt(vx * vx + vy * vy)
     if speed > max_speed:
-        v *= max_speed / speed
-    return v
+        scale = max_speed / speed
+        vx, vy = vx * scale, vy * scale
+    return vx, vy
+
+
+def tracker_velocity(pos, goal, velocity, k_p: float, max_speed: float, radius: float):
+    """Reference velocity of the rover's own tracker (W), as an array."""
+    goal = None if goal is None else (float(goal[0]), float(goal[1]))
+    velocity = None if velocity is None else (float(velocity[0]), float(velocity[1]))
+    return np.array(
+        tracker_velocity_xy(float(pos[0]), float(pos[1]), goal, velocity, k_p, max_speed, radius)
+    )
+
+
+def paper_velocity_xy(px: float, py: float, goal, velocity, k_g_p, k_g_d) -> tuple[float, float]:
+    """Eq. 20: p_dot_ir = k_g^p (p^d - p) + k_g^d p_dot^d, per axis of W, plain floats."""
+    vx = vy = 0.0
+    if goal is not None:
+        vx, vy = k_g_p[0] * (goal[0] - px), k_g_p[1] * (goal[1] - py)
+    if velocity is not None:
+        vx, vy = vx + k_g_d[0] * velocity[0], vy + k_g_d[1] * velocity[1]
+    return vx, vy
 
 
 def paper_velocity(pos, goal, velocity, k_g_p, k_g_d):
-    """Eq. 20: p_dot_ir = k_g^p (p^d - p) + k_g^d p_dot^d, per axis of W."""
-    v = np.zeros(2)
-    if goal is not None:
-        v += np.asarray(k_g_p, float) * (np.asarray(goal, float) - np.asarray(pos[:2], float))
-    if velocity is not None:
-        v += np.asarray(k_g_d, float) * np.asarray(velocity, float)
-    return v
+    """Eq. 20 (:func:`paper_velocity_xy`) as an array."""
+    goal = None if goal is None else (float(goal[0]), float(goal[1]))
+    velocity = None if velocity is None else (float(velocity[0]), float(velocity[1]))
+    kp = (float(k_g_p[0]), float(k_g_p[1]))
+    kd = (float(k_g_d[0]), float(k_g_d[1]))
+    return np.array(paper_velocity_xy(float(pos[0]), float(pos[1]), goal, velocity, kp, kd))
 
 
 def unicycle_command(v_ref, yaw: float, k_heading: float, deadband: float = 1e-3):
     """(forward speed, yaw rate) for a differential drive to follow v_ref."""
-    speed = float(np.linalg.norm(v_ref))
+    vx, vy = float(v_ref[0]), float(v_ref[1])
+    speed = math.sqrt(vx * vx + vy * vy)
     if speed < deadband:
         return 0.0, 0.0
-    e = wrap_pi(math.atan2(v_ref[1], v_ref[0]) - yaw)
+    e = wrap_pi(math.atan2(vy, vx) - yaw)
     return speed * max(0.0, math.cos(e)), k_heading * e
 
 

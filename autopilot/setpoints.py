@@ -19,8 +19,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 ATT_ROLL_RATE_IGNORE = 1
 ATT_PITCH_RATE_IGNORE = 2
 ATT_YAW_RATE_IGNORE = 4
@@ -92,15 +90,15 @@ def parse_attitude_target(msg) -> AttitudeSetpoint:
         raise InvalidSetpoint(name, "type_mask", f"only bits 0x{ATT_KNOWN_BITS:02x}", mask)
     q = None
     if not mask & ATT_ATTITUDE_IGNORE:
-        qa = np.array([float(c) for c in msg.q])
-        if not np.all(np.isfinite(qa)):
+        qa = [float(c) for c in msg.q]
+        if len(qa) != 4 or not all(map(math.isfinite, qa)):
             raise InvalidSetpoint(name, "q", "finite components", list(msg.q))
-        norm = float(np.linalg.norm(qa))
+        norm = math.sqrt(sum(c * c for c in qa))
         if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
             raise InvalidSetpoint(
                 name, "q", f"a unit quaternion (|q| = 1 +- {QUAT_NORM_TOLERANCE})", round(norm, 6)
             )
-        q = tuple(float(c) for c in qa / norm)
+        q = tuple(c / norm for c in qa)
     rates = []
     for bit, field in (
         (ATT_ROLL_RATE_IGNORE, "body_roll_rate"),

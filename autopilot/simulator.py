@@ -61,23 +61,33 @@ def rover_physics(world_params) -> RoverPhysics:
 
 
 class TruthRecorder:
-    """WorldState at each control tick, for truth.npz (arrays named as the fields)."""
+    """WorldState at each control tick, for truth.npz (arrays named as the fields).
+
+    ``add`` keeps the snapshot itself (a WorldState is immutable and owns its arrays), so a tick
+    costs one append; ``rows`` turns them into per-field lists when asked."""
 
     def __init__(self):
-        self.rows: dict[str, list] = {}
+        self._ticks: list[tuple] = []
 
     def add(self, state, drone_mode: int, armed: bool) -> None:
-        for f in dataclasses.fields(state):
-            v = getattr(state, f.name)
-            if f.name == "loadcell":
-                t = np.nan if v is None else float(v.t)
-                force = np.full(3, np.nan) if v is None else np.asarray(v.force, float)
-                self.rows.setdefault("loadcell_t", []).append(t)
-                self.rows.setdefault("loadcell_force", []).append(force)
-                continue
-            self.rows.setdefault(f.name, []).append(np.asarray(v))
-        self.rows.setdefault("drone_mode", []).append(drone_mode)
-        self.rows.setdefault("armed", []).append(bool(armed))
+        self._ticks.append((state, drone_mode, bool(armed)))
+
+    @property
+    def rows(self) -> dict[str, list]:
+        rows: dict[str, list] = {}
+        for state, drone_mode, armed in self._ticks:
+            for f in dataclasses.fields(state):
+                v = getattr(state, f.name)
+                if f.name == "loadcell":
+                    t = np.nan if v is None else float(v.t)
+                    force = np.full(3, np.nan) if v is None else np.asarray(v.force, float)
+                    rows.setdefault("loadcell_t", []).append(t)
+                    rows.setdefault("loadcell_force", []).append(force)
+                    continue
+                rows.setdefault(f.name, []).append(np.asarray(v))
+            rows.setdefault("drone_mode", []).append(drone_mode)
+            rows.setdefault("armed", []).append(armed)
+        return rows
 
     def save(self, path) -> None:
         path = Path(path)
@@ -160,17 +170,19 @@ class Simulator:
             self._traced_sp = self.drone.setpoint
             if self._traced_sp is not None and self.drone.commander.armed:
                 self.trace.append((self._traced_sp.time_boot_ms, time.monotonic()))
-        self.world.set_rotor_speeds(np.asarray(rotors, float))
+        world = self.world
+        world.set_rotor_speeds(rotors)
         left, right = self.rover.control(self.dt)
-        self.world.set_rover_brake(self.rover.brake())
-        self.world.set_wheel_speeds(float(left), float(right))
-        self.world.step()
+        world.set_rover_brake(self.rover.brake())
+        world.set_wheel_speeds(float(left), float(right))
+        world.step()
         self.steps += 1
-        state = self.world.state()
+        state = world.state()
         self.state = state
+        t = float(state.t)
         for v in self.vehicles:
             v.observe(state)
-            v.publish_due(float(state.t))
+            v.publish_due(t)
 
     def _tick_time(self, k: int) -> float:
         return k / self.control_hz
@@ -239,11 +251,12 @@ class Simulator:
                 v.begin_batch()  # the tick's telemetry leaves in one go, marker last
             while self.t < t_k - 1e-9:
                 self.physics_step()
-            self._record_tick()
             tick_ms = int(round(1000.0 * t_k))
             for v in self.vehicles:
                 v.tick_marker(t_k)
                 v.flush()
+            # after the tick has left: the client computes meanwhile (same snapshot either way)
+            self._record_tick()
             if self.t >= end - 1e-9:
                 break
             self._wait_setpoints(tick_ms, stop)

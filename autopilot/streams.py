@@ -17,6 +17,9 @@ class StreamScheduler:
         self.defaults = {name: (1.0 / hz if hz > 0 else None) for name, hz in defaults_hz.items()}
         self.interval: dict[str, float | None] = dict(self.defaults)
         self.next_due: dict[str, float] = dict.fromkeys(self.defaults, 0.0)
+        # earliest due time of any stream: due() runs at the physics rate (240 Hz) and most
+        # steps have nothing due (the fastest default stream is 50 Hz), so that is one compare
+        self._earliest = 0.0
 
     def known(self, name: str) -> bool:
         return name in self.defaults
@@ -30,6 +33,7 @@ class StreamScheduler:
         else:
             self.interval[name] = interval_us * 1e-6
         self.next_due[name] = now
+        self._earliest = min(self._earliest, now)
 
     def interval_us(self, name: str) -> int:
         """MESSAGE_INTERVAL's value: -1 when disabled."""
@@ -37,12 +41,20 @@ class StreamScheduler:
         return -1 if iv is None else int(round(iv * 1e6))
 
     def due(self, now: float) -> list[str]:
-        out = []
         eps = 1e-9
+        if now + eps < self._earliest:
+            return []
+        out = []
+        earliest = math.inf
+        next_due = self.next_due
         for name, iv in self.interval.items():
-            if iv is None or now + eps < self.next_due[name]:
+            if iv is None:
                 continue
-            out.append(name)
-            # next multiple of the interval after now: a slow loop skips, it does not burst
-            self.next_due[name] = (math.floor((now + eps) / iv) + 1) * iv
+            nd = next_due[name]
+            if now + eps >= nd:
+                out.append(name)
+                # next multiple of the interval after now: a slow loop skips, it does not burst
+                nd = next_due[name] = (math.floor((now + eps) / iv) + 1) * iv
+            earliest = min(earliest, nd)
+        self._earliest = earliest
         return out
