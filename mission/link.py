@@ -115,7 +115,7 @@ class MavLink:
         # signatures verified before any timestamp is kept (tetherkite.mavlink_signing)
         self._mav = VerifyingMAVLink(None, srcSystem=source_system, srcComponent=source_component)
         self._mav.robust_parsing = True
-        self._tlog = tlog
+        self.tlog = tlog
         self.bad_frames = 0
         self.foreign = 0
         self._peer_heard = -math.inf
@@ -179,14 +179,14 @@ class MavLink:
                 continue
             good.append(m)
             self.received += 1
-            if self._tlog is not None:
-                self._tlog.write(m.get_msgbuf())
+            if self.tlog is not None:
+                self.tlog.write(m.get_msgbuf())
         return good
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
         frame = msg.pack(self._mav)
-        if self._tlog is not None:
-            self._tlog.write(frame)
+        if self.tlog is not None:
+            self.tlog.write(frame)
         if self.peer is None:
             return  # a udpin end cannot speak before its peer has
         try:

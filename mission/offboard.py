@@ -6,8 +6,9 @@ load cell as DEBUG_VECT "TETHER"), so it can fly PX4 SITL or a real vehicle unch
 Sequence, per PX4's rules: wait for both heartbeats; on the first tick arm both vehicles, put the
 drone in AUTO.LOITER (it is already in the air, on its tether), ask for MPC_THR_HOVER and the
 stream rates; stream setpoints for `prestream` seconds (PX4 refuses OFFBOARD without a > 2 Hz
-stream for > 1 s); ask for OFFBOARD on both; once both accepted, start the rover's path and the
-force-feedback controller.
+stream for > 1 s); ask for OFFBOARD on both; once both accepted, start the rover's path. The
+force-feedback controller runs from the first tick whose inputs are complete, so the drone holds
+the tether from the moment its OFFBOARD is accepted, whatever the rover's answer.
 
 Ticks: in lockstep a tick runs when the SYSTEM_TIME markers of both vehicles for the same
 time_boot_ms are in (docs/interfaces.md), and every setpoint carries that time_boot_ms; in real
@@ -78,6 +79,12 @@ class OffboardMission:
         self.cfg = cfg
         self.lockstep = lockstep
         key = parse_signing_key(cfg.link.signing_key)
+        src = (cfg.link.source_system, cfg.link.source_component)
+        # links first: a port that cannot be bound fails before any file is written
+        self.links = {
+            "drone": MavLink(cfg.link.drone, *src, signing_key=key),
+            "rover": MavLink(cfg.link.rover, *src, signing_key=key),
+        }
         self.log_dir = Path(log_dir) if log_dir is not None else None
         self._tlog = None
         self._csv = self._explain = None
@@ -86,11 +93,8 @@ class OffboardMission:
             self._tlog = TlogWriter(self.log_dir / "telemetry.tlog")
             self._csv = CsvLog(self.log_dir / "log.csv")
             self._explain = JsonlLog(self.log_dir / "explain.jsonl")
-        src = (cfg.link.source_system, cfg.link.source_component)
-        self.links = {
-            "drone": MavLink(cfg.link.drone, *src, signing_key=key, tlog=self._tlog),
-            "rover": MavLink(cfg.link.rover, *src, signing_key=key, tlog=self._tlog),
-        }
+            for link in self.links.values():
+                link.tlog = self._tlog
         self.state = {"drone": VehicleState(), "rover": VehicleState()}
         self.controller = make_controller(cfg.controller, cfg.drone_mass, cfg.gravity)
         self.estimator = ForceEstimator(cfg.controller.estimator)
@@ -98,7 +102,6 @@ class OffboardMission:
         self._pending: list[_Pending] = []
         self._phase_t0 = 0.0
         self._path_t0: float | None = None
-        self._last_tick_t: float | None = None
         self._last_ref_vel = np.zeros(2)
         self._last_marker_ms: int | None = None
         self.ticks = 0
