@@ -8,16 +8,18 @@ turned into rotor speeds by :mod:`autopilot.mixer`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from autopilot.frames import wrap_pi
 
 
-@dataclass(frozen=True)
-class AttitudeTarget:
-    """Desired attitude in the paper's angles and desired angle rates (rad, rad/s)."""
+class AttitudeTarget(NamedTuple):
+    """Desired attitude in the paper's angles and desired angle rates (rad, rad/s).
+
+    Immutable; a named tuple rather than a frozen dataclass because the yaw-rate mode makes a
+    new one every physics step, and a tuple is several times cheaper to build."""
 
     phi: float = 0.0
     theta: float = 0.0

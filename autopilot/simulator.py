@@ -157,9 +157,10 @@ class Simulator:
         return float(self.world.t)
 
     # -- one physics step -----------------------------------------------------------------
-    def poll(self) -> int:
+    def poll(self, ready=None) -> int:
+        """Handle what waits on the links (only the sockets in ``ready``, when given)."""
         now = self.t
-        return sum(v.poll(now) for v in self.vehicles)
+        return sum(v.poll(now, ready) for v in self.vehicles)
 
     def physics_step(self) -> None:
         now = self.t
@@ -265,12 +266,18 @@ class Simulator:
                 self._progress(wall0, t0, last)
 
     def _wait_setpoints(self, tick_ms: int, stop: threading.Event) -> None:
-        """Block until every present vehicle has sent its tick setpoint, or the timeout."""
+        """Block until every present vehicle has sent its tick setpoint, or the timeout.
+
+        Only sockets ``select`` reports readable are read: a tick costs one wake-up and the
+        reads that return data, not an empty read per link per pass."""
         timeout = self.params.lockstep_timeout
         started = time.monotonic()
         resend = started + TICK0_RESEND_S
+        fds = self._fds
+        ready = select.select(fds, [], [], 0.0)[0]
         while not stop.is_set():
-            self.poll()
+            if ready:
+                self.poll(ready)
             got = {i for i, v in enumerate(self.vehicles) if v.last_setpoint_ms == tick_ms}
             for i in got:
                 self._absent.discard(i)
@@ -289,7 +296,7 @@ class Simulator:
                                 v.send(msg)
                         v.tick_marker(v.now)
                     resend = now + TICK0_RESEND_S
-                select.select(self._fds, [], [], max(0.0, min(resend - now, 0.05)))
+                ready = select.select(fds, [], [], max(0.0, min(resend - now, 0.05)))[0]
                 continue
             if now - started >= timeout:
                 self.lockstep_timeouts += 1
@@ -297,7 +304,7 @@ class Simulator:
                 for i in waiting:
                     self.vehicles[i].statustext(f"Lockstep: tick {tick_ms} ms timed out", 4)
                 return
-            select.select(self._fds, [], [], min(timeout - (now - started), 0.05))
+            ready = select.select(fds, [], [], min(timeout - (now - started), 0.05))[0]
 
     def close(self) -> None:
         for v in self.vehicles:

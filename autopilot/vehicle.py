@@ -164,11 +164,14 @@ class MavlinkVehicle:
         )
 
     # -- receiving -------------------------------------------------------------------------
-    def poll(self, now: float) -> int:
-        """Read and handle everything waiting on the links; returns the messages handled."""
+    def poll(self, now: float, ready=None) -> int:
+        """Read and handle everything waiting on the links (only those whose socket is in
+        ``ready``, as ``select`` reported them, when given); returns the messages handled."""
         self.now = now
         n = 0
         for link in self.links:
+            if ready is not None and link.sock not in ready:
+                continue
             for msg in link.receive():
                 n += 1
                 try:

@@ -5,9 +5,18 @@
    process (no shared GIL) and stamps each setpoint's send time on CLOCK_MONOTONIC, which is
    system-wide on Linux; the setpoint's time_boot_ms carries a sequence number (PX4 ignores it).
 2. Lockstep: wall cost per simulated second of the sim + a client answering every 50 Hz tick,
-   against the bare World stepping alone; ratio = (lockstep - bare) / bare.
+   against the bare World stepping alone; ratio = (lockstep - bare) / bare. The client waits
+   on both links at once and answers the moment it holds both tick markers, so the figure is
+   the simulator's cost (firmware, telemetry, sockets), not the client's.
+3. Closed loop: CPU seconds (user + system, from the kernel's rusage of the child) of the
+   `tetherkite sim --lockstep` process over the whole paper-fuzzy scenario (40 s of sim time,
+   9,600 physics steps) flown by `tetherkite mission`, start-up included, and that run's wall
+   time. Skipped with --no-closed-loop.
 
-Last line: JSON {"p99_setpoint_latency_ms": ..., "lockstep_overhead_ratio": ...}.
+    python bench/mavlink.py [--seconds S] [--sim-seconds S] [--no-closed-loop]
+
+Last line: JSON {"p99_setpoint_latency_ms": ..., "lockstep_overhead_ratio": ...,
+"closed_loop_sim_cpu_s": ..., "closed_loop_wall_s": ...}.
 """
 
 from __future__ import annotations
@@ -16,6 +25,11 @@ import argparse
 import json
 import math
 import multiprocessing as mp
+import os
+import select
+import subprocess
+import sys
+import tempfile
 import threading
 import time
 
@@ -47,11 +61,14 @@ def _lockstep_client(port_q, ticks: int):
 
     drone, rover = Probe(), Probe()
     port_q.put((drone.port, rover.port))
+    by_sock = {drone.sock: (1, drone), rover.sock: (2, rover)}
     marks = {1: -1, 2: -1}
     k = 0
     while k <= ticks:
-        for sysid, probe in ((1, drone), (2, rover)):
-            for m in probe.recv(0.0005):
+        ready, _, _ = select.select(list(by_sock), [], [], 1.0)
+        for sock in ready:
+            sysid, probe = by_sock[sock]
+            for m in probe.recv(0.0):
                 if m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == 20 * k:
                     marks[sysid] = k
         if marks[1] == k and marks[2] == k:
@@ -157,10 +174,43 @@ def lockstep_overhead(sim_seconds: float) -> dict:
     }
 
 
+def closed_loop_cpu(scenario: str = "paper-fuzzy") -> dict:
+    """CPU seconds of the lockstep simulator process over a whole scenario flown by the mission."""
+    from tetherkite.run import free_udp_ports
+
+    drone_port, rover_port = free_udp_ports(2)
+    with tempfile.TemporaryDirectory(prefix="tk-bench-") as tmp:
+        start = time.perf_counter()
+        sim = subprocess.Popen(
+            [sys.executable, "-m", "tetherkite", "sim", scenario, "--lockstep"]
+            + ["--drone-ports", f"{drone_port},0", "--rover-ports", f"{rover_port},0"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        mission = subprocess.Popen(
+            [sys.executable, "-m", "tetherkite", "mission", scenario, "--lockstep"]
+            + ["--drone", f"udpin:127.0.0.1:{drone_port}"]
+            + ["--rover", f"udpin:127.0.0.1:{rover_port}", "--log-dir", tmp],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        # wait4 hands back the child's own rusage (the sim has no children of its own)
+        _, status, usage = os.wait4(sim.pid, 0)
+        wall = time.perf_counter() - start
+        sim.returncode = os.waitstatus_to_exitcode(status)
+        mission.wait(timeout=60)
+    if sim.returncode != 0:
+        raise SystemExit(f"the simulator failed with exit code {sim.returncode}")
+    return {"sim_cpu_s": usage.ru_utime + usage.ru_stime, "wall_s": wall}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="real-time run length [s]")
     ap.add_argument("--sim-seconds", type=float, default=10.0, help="lockstep run length [s]")
+    ap.add_argument(
+        "--no-closed-loop", action="store_true", help="skip the paper-fuzzy closed-loop CPU run"
+    )
     args = ap.parse_args(argv)
     rt = realtime_latency(args.seconds)
     print(
@@ -174,14 +224,19 @@ def main(argv=None) -> int:
         f"MAVLink exchange {1e3 * ls['lockstep_s_per_sim_s']:.1f} ms per sim s "
         f"(timeouts {ls['timeouts']})"
     )
-    print(
-        json.dumps(
-            {
-                "p99_setpoint_latency_ms": round(rt["p99_ms"], 3),
-                "lockstep_overhead_ratio": round(ls["ratio"], 3),
-            }
+    result = {
+        "p99_setpoint_latency_ms": round(rt["p99_ms"], 3),
+        "lockstep_overhead_ratio": round(ls["ratio"], 3),
+    }
+    if not args.no_closed_loop:
+        cl = closed_loop_cpu()
+        print(
+            f"closed loop paper-fuzzy (40 s, lockstep): simulator process {cl['sim_cpu_s']:.2f} "
+            f"CPU s, run {cl['wall_s']:.2f} s of wall time (both processes' start-up included)"
         )
-    )
+        result["closed_loop_sim_cpu_s"] = round(cl["sim_cpu_s"], 2)
+        result["closed_loop_wall_s"] = round(cl["wall_s"], 2)
+    print(json.dumps(result))
     return 0
 
 
