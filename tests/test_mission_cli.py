@@ -1,0 +1,46 @@
+"""`tetherkite mission` refuses bad input before it does anything: exit 2, a message naming the
+option, no log file written."""
+
+import subprocess
+import sys
+
+import pytest
+
+from tetherkite.scenario import scenario_path
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["--drone", "tcp:127.0.0.1:14540"], "expected udpin:HOST:PORT or udpout:HOST:PORT"),
+        (["--rover", "udpin:127.0.0.1:99999"], "port must be 0..65535, got 99999"),
+        (["--signing-key", "abc"], "signing key: expected 64 hex characters"),
+    ],
+)
+def test_bad_options_exit_2_and_write_nothing(tmp_path, args, says):
+    logs = tmp_path / "logs"
+    proc = subprocess.run(
+        [sys.executable, "-m", "tetherkite", "mission", "smoke", "--log-dir", str(logs), *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert says in proc.stderr
+    assert not logs.exists()
+
+
+def test_a_bad_scenario_names_file_and_field(tmp_path):
+    bad = tmp_path / "bad.toml"
+    text = scenario_path("smoke").read_text()
+    assert "stiffness = 20.0" in text
+    bad.write_text(text.replace("stiffness = 20.0", "stiffness = -3"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "tetherkite", "mission", str(bad), "--log-dir", str(tmp_path / "l")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert f"{bad}: tether.stiffness: must be > 0, got -3" in proc.stderr
+    assert not (tmp_path / "l").exists()
