@@ -49,13 +49,16 @@ def mix_rotors(
     floats (the firmware runs it at the physics rate; MIXER's entries are 0 and +-1, so the
     sums below are the matrix product exactly)."""
     top = max_rotor_speed
-    w = (
-        omega_h + (d_psi - d_theta),
-        omega_h + (d_phi - d_psi),
-        omega_h + (d_theta + d_psi),
-        omega_h + (-d_phi - d_psi),
+    w1 = omega_h + (d_psi - d_theta)
+    w2 = omega_h + (d_phi - d_psi)
+    w3 = omega_h + (d_theta + d_psi)
+    w4 = omega_h + (-d_phi - d_psi)
+    return (
+        0.0 if w1 < 0.0 else top if w1 > top else w1,
+        0.0 if w2 < 0.0 else top if w2 > top else w2,
+        0.0 if w3 < 0.0 else top if w3 > top else w3,
+        0.0 if w4 < 0.0 else top if w4 > top else w4,
     )
-    return tuple(0.0 if v < 0.0 else top if v > top else v for v in w)
 
 
 def mix(omega_h: float, deviation: np.ndarray, max_rotor_speed: float) -> np.ndarray:
