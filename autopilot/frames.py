@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 
+from tetherkite.rotation import paper_rotation
+
 # ENU <-> NED is a symmetric permutation with a sign: its own inverse.
 P_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 Q_FRD_FLU = np.diag([1.0, -1.0, -1.0])
@@ -175,18 +177,7 @@ def zyx_euler_from_rows(m) -> tuple[float, float, float]:
     return math.atan2(m[7], m[8]), pitch, math.atan2(m[3], m[0])
 
 
-def matrix_from_paper_euler(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R_B^W of Eq. 3: Rz(psi) Rx(phi) Ry(theta)."""
-    cph, sph = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cps, sps = math.cos(psi), math.sin(psi)
-    return np.array(
-        [
-            [cps * cth - sph * sps * sth, -cph * sps, cps * sth + sph * sps * cth],
-            [cth * sps + cps * sph * sth, cph * cps, sps * sth - cps * cth * sph],
-            [-cph * sth, sph, cph * cth],
-        ]
-    )
+matrix_from_paper_euler = paper_rotation  # Eq. 3, one definition: tetherkite.rotation
 
 
 def zyx_euler_from_matrix(r: np.ndarray) -> tuple[float, float, float]:

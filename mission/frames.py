@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from tetherkite.rotation import paper_rotation  # noqa: F401 - Eq. 3, also used by controllers
+
 # ENU <-> NED swaps x and y and negates z; the matrix is its own inverse.
 _ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 # FLU <-> FRD negates y and z; also its own inverse.
@@ -58,20 +60,6 @@ def yaw_ned_from_paper(psi: float) -> float:
 def yaw_paper_from_ned(yaw: float) -> float:
     """MAVLink yaw (from north, clockwise) -> paper yaw (from east, counter-clockwise)."""
     return wrap_pi(math.pi / 2.0 - yaw)
-
-
-def paper_rotation(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R_B^W of Eq. 3 (Z-X-Y): body FLU -> world ENU."""
-    cph, sph = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cps, sps = math.cos(psi), math.sin(psi)
-    return np.array(
-        [
-            [cps * cth - sph * sps * sth, -cph * sps, cps * sth + sph * sps * cth],
-            [cth * sps + cps * sph * sth, cph * cps, sps * sth - cps * cth * sph],
-            [-cph * sth, sph, cph * cth],
-        ]
-    )
 
 
 def _quat_from_matrix(r: np.ndarray) -> np.ndarray:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from sim.params import (
     ConstantWind,
@@ -86,6 +85,8 @@ class DrydenFilter:
         m[:n, :n] = -a
         m[:n, n:] = b @ b.T
         m[n:, n:] = a.T
+        from scipy.linalg import expm  # only Dryden needs it; scipy costs 0.3 s to import
+
         e = expm(m * dt)
         self.ad = e[n:, n:].T
         qd = self.ad @ e[:n, n:]
