@@ -32,17 +32,21 @@ LABELS = {
 }
 
 
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_membership_functions(name: str, cfg: FuzzyAxisConfig, path: Path) -> Path:
     """Fig. 2: the five Gaussian MFs of both inputs and the output of one axis."""
     fig, axes = plt.subplots(3, 1, figsize=(7, 8), constrained_layout=True)
     _draw_mfs(axes, name, cfg)
     axes[1].set_ylabel("membership")
     fig.suptitle(f"Membership functions of the {name} force-feedback controller (Fig. 2)")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def control_surface(name: str, cfg: FuzzyAxisConfig, n: int = 41):
@@ -66,11 +70,7 @@ def plot_control_surface(name: str, cfg: FuzzyAxisConfig, path: Path, n: int = 4
     ax.set_ylabel(l2)
     ax.set_zlabel(lo)
     ax.set_title(f"Control surface of the {name} controller (Fig. 3)")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def write_fuzzy_figures(cfg: ControllerConfig, out_dir: Path) -> list[Path]:
@@ -105,11 +105,7 @@ def plot_memberships(cfg: ControllerConfig, path: Path) -> Path:
         _draw_mfs(axes[:, col], name, getattr(cfg, name))
     axes[1, 0].set_ylabel("membership")
     fig.suptitle("Membership functions of the fuzzy force-feedback controllers (paper Fig. 2)")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_surface(cfg: ControllerConfig, path: Path, n: int = 41) -> Path:
@@ -125,8 +121,4 @@ def plot_surface(cfg: ControllerConfig, path: Path, n: int = 41) -> Path:
         ax.set_zlabel(lo, fontsize=8)
         ax.set_title(f"{name} controller")
     fig.suptitle("Control surfaces of the fuzzy force-feedback controllers (paper Fig. 3)")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

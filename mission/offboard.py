@@ -352,6 +352,7 @@ class OffboardMission:
         # The force loop runs from the first tick its inputs are all there, not only once the
         # path has started: a drone whose OFFBOARD is accepted before the rover's must already get
         # the tether-holding attitude and thrust, not a level hover that lets it sink.
+        fresh = self._fresh_telemetry()
         ready = (
             self.phase != "init"
             and self.estimator.ready
@@ -359,10 +360,10 @@ class OffboardMission:
             and np.all(np.isfinite(drone_pos))
             and np.all(np.isfinite(drone_vel))
             and math.isfinite(yaw)
-            and self._fresh_telemetry()
+            and fresh
         )
         cmd = self.controller.step(inputs, dt) if ready else None
-        if cmd is None and self._last_cmd is not None and not self._fresh_telemetry():
+        if cmd is None and self._last_cmd is not None and not fresh:
             cmd = self._last_cmd  # blind for a moment: keep the last command, do not guess
         self._last_cmd = cmd
         if cmd is None:
@@ -389,7 +390,7 @@ class OffboardMission:
         lc = rover.last_sample
         lc_w = _w(lc.force_ned) if lc is not None else np.full(3, np.nan)
         f, fr = inputs.force, inputs.force_rate
-        roll_pitch = _paper_attitude(drone)
+        roll_pitch = inputs.drone_attitude if inputs.drone_attitude is not None else (None, None)
         tension = float(np.linalg.norm(f))
         angle = math.atan2(-f[2], math.hypot(f[0], f[1])) if tension > 0 else math.nan
         wind = cmd.wind_estimate if cmd is not None and cmd.wind_estimate is not None else None

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _scenario_helpers import scenario_variant
 
 from tetherkite.scenario import scenario_path
 
@@ -33,16 +33,6 @@ def _run(scenario: Path, out: Path) -> tuple[int, Path]:
     )
     assert (out / "truth.npz").exists(), proc.stdout[-3000:] + proc.stderr[-3000:]
     return proc.returncode, out
-
-
-def _variant(tmp_path: Path, name: str, replace: dict[str, str]) -> Path:
-    text = scenario_path("paper-fuzzy").read_text()
-    for pattern, new in replace.items():
-        text, n = re.subn(pattern, new, text, flags=re.M)
-        assert n == 1, pattern
-    path = tmp_path / f"{name}.toml"
-    path.write_text(text)
-    return path
 
 
 def _check_paper_fuzzy(run: Path) -> dict[str, float]:
@@ -101,7 +91,7 @@ def test_paper_fuzzy_scenario_closed_loop(tmp_path):
 
 
 def test_paper_fuzzy_with_noisy_load_cell(tmp_path):
-    scen = _variant(
+    scen = scenario_variant(
         tmp_path, "paper-fuzzy-noisy", {r"^rate_hz = 80$": "rate_hz = 80\nnoise_std = 0.3"}
     )
     _, run = _run(scen, tmp_path / "run")

@@ -25,11 +25,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _scenario_helpers import scenario_variant
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite import criteria
 from tetherkite.proxy import Impairment, UdpProxy
-from tetherkite.scenario import load_scenario, scenario_path
+from tetherkite.scenario import load_scenario
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 
@@ -48,16 +49,6 @@ def _free_ports(n: int) -> list[int]:
     finally:
         for s in socks:
             s.close()
-
-
-def _variant(out: Path, name: str, replace: dict[str, str], base: str = "paper-fuzzy") -> Path:
-    text = scenario_path(base).read_text()
-    for pattern, new in replace.items():
-        text, n = re.subn(pattern, new, text, flags=re.M)
-        assert n == 1, pattern
-    path = out / f"{name}.toml"
-    path.write_text(text)
-    return path
 
 
 class SimClock(threading.Thread):
@@ -215,7 +206,7 @@ def _report(name: str, r: dict, f: dict) -> None:
 
 
 def _lockstep_variant(out: Path, name: str, duration: float, timeout: float) -> Path:
-    return _variant(
+    return scenario_variant(
         out,
         name,
         {
@@ -235,7 +226,7 @@ def _short_realtime(out: Path, name: str) -> Path:
     """The paper scenario in real time, shortened for CI: 20 s with the goal at (-2, 2) instead
     of 40 s to (-5, 5), so the rover arrives and the settled window is reached in time. Same
     drone, tether, controller, gains and [expect] criteria as printed."""
-    return _variant(
+    return scenario_variant(
         out,
         name,
         {r"^duration = .*$": "duration = 20.0", r"^goal = .*$": "goal = [-2.0, 2.0]"},
@@ -333,7 +324,7 @@ def test_signed_client_flies_the_paper_scenario(tmp_path):
     """Signing on at both ends (a shared key), lockstep: the paper scenario shortened as in
     `_short_realtime` (20 s, goal (-2, 2)), every one of its [expect] criteria as printed. The
     full 40 s signed run is in docs/faults.md."""
-    scen = _variant(
+    scen = scenario_variant(
         tmp_path,
         "signed",
         {r"^duration = .*$": "duration = 20.0", r"^goal = .*$": "goal = [-2.0, 2.0]"},
