@@ -180,11 +180,9 @@ class UdpLink:
                 continue
             self.datagrams += 1
             try:
-                msgs = self.mav.parse_buffer(data) or []
+                msgs = self.mav.parse_datagram(data)
             except Exception:  # noqa: BLE001 - a hostile datagram must never escape
                 self.bad_data += 1
-                self.mav.buf = bytearray()
-                self.mav.buf_index = 0
                 continue
             follow = False
             for m in msgs:
@@ -197,10 +195,6 @@ class UdpLink:
                     out.append(m)
             if follow:
                 self.peer = addr
-            # one datagram carries whole packets; leftovers are a truncated packet, drop them
-            self.mav.buf = bytearray()
-            self.mav.buf_index = 0
-            self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
         return out
 
     def close(self) -> None:

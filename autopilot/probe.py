@@ -51,7 +51,12 @@ class Probe:
             if not ready:
                 break
             data, addr = self.sock.recvfrom(65535)
-            self.peer = addr
+            # the vehicle is the first address that speaks; a stray sender (say a simulator of an
+            # earlier test still sending to this recycled port) must not take the link
+            if self.peer is None:
+                self.peer = addr
+            elif addr != self.peer:
+                continue
             for m in self.mav.parse_buffer(data) or []:
                 if m.get_type() != "BAD_DATA":
                     out.append(m)

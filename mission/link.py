@@ -166,11 +166,9 @@ class MavLink:
 
     def _parse(self, data: bytes) -> list[mavlink.MAVLink_message]:
         try:
-            msgs = self._mav.parse_buffer(data) or []
+            msgs = self._mav.parse_datagram(data)  # a datagram stands alone: nothing carried over
         except Exception:  # hostile bytes: pymavlink raises several kinds
             self.bad_frames += 1
-            self._mav.buf = bytearray()
-            self._mav.buf_index = 0
             return []
         good = []
         for m in msgs:

@@ -76,3 +76,18 @@ def test_a_stranger_cannot_take_the_link_while_the_vehicle_is_alive():
         vehicle.close()
         stranger.close()
         link.close()
+
+
+def test_a_truncated_datagram_does_not_swallow_the_next_one():
+    link = MavLink("udpin:127.0.0.1:0")
+    dest = ("127.0.0.1", link.local_port)
+    mav, sock = _vehicle()
+    try:
+        sock.sendto(_heartbeat(mav)[:7], dest)  # a frame cut short
+        time.sleep(0.05)
+        assert link.poll() == []
+        sock.sendto(_heartbeat(mav), dest)
+        assert [m.get_type() for m in _poll(link)] == ["HEARTBEAT"]
+    finally:
+        sock.close()
+        link.close()

@@ -60,6 +60,25 @@ class VerifyingMAVLink(mavlink2.MAVLink):
         self.future_timestamps = 0
         self.replays = 0
 
+    def parse_datagram(self, data: bytes) -> list:
+        """Every frame of one UDP datagram, parsed from a clean parser state.
+
+        pymavlink parses a byte stream: a frame cut short at the end of one datagram would stay in
+        its buffer and swallow the first frames of the next datagram, so one hostile or truncated
+        datagram could make the vehicle (or the ground client) lose the valid command after it.
+        Over UDP each datagram stands alone, so nothing is carried over."""
+        self._reset_parser()
+        try:
+            return self.parse_buffer(data) or []
+        finally:
+            self._reset_parser()
+
+    def _reset_parser(self) -> None:
+        self.buf = bytearray()
+        self.buf_index = 0
+        self.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        self.have_prefix_error = False
+
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
         s = self.signing
         digest = hashlib.sha256(s.secret_key)
