@@ -17,7 +17,7 @@ from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
 
-from autopilot.params import AutopilotParams
+from tetherkite.autopilot.params import AutopilotParams
 
 
 class MainMode(IntEnum):

@@ -21,18 +21,18 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from autopilot import frames
-from autopilot.attitude import AttitudeTarget, pd_axes
-from autopilot.commander import LAND, LOITER, OFFBOARD, Mode
-from autopilot.flight_modes import PositionHold, VerticalSpeedLoop
-from autopilot.mixer import hover_speed, max_thrust, mix_rotors
-from autopilot.paramtable import drone_entries
-from autopilot.setpoints import (
+from tetherkite.autopilot import frames
+from tetherkite.autopilot.attitude import AttitudeTarget, pd_axes
+from tetherkite.autopilot.commander import LAND, LOITER, OFFBOARD, Mode
+from tetherkite.autopilot.flight_modes import PositionHold, VerticalSpeedLoop
+from tetherkite.autopilot.mixer import hover_speed, max_thrust, mix_rotors
+from tetherkite.autopilot.paramtable import drone_entries
+from tetherkite.autopilot.setpoints import (
     ATT_THROTTLE_IGNORE,
     AttitudeSetpoint,
     parse_attitude_target,
 )
-from autopilot.vehicle import MavlinkVehicle
+from tetherkite.autopilot.vehicle import MavlinkVehicle
 
 # MAV_SYS_STATUS_SENSOR bits this simulated vehicle really has (truth-fed IMU and controllers)
 SENSORS_PRESENT = (

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from tetherkite.rotation import paper_rotation
+from tetherkite.common.rotation import paper_rotation
 
 # ENU <-> NED is a symmetric permutation with a sign: its own inverse.
 P_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -177,7 +177,7 @@ def zyx_euler_from_rows(m) -> tuple[float, float, float]:
     return math.atan2(m[7], m[8]), pitch, math.atan2(m[3], m[0])
 
 
-matrix_from_paper_euler = paper_rotation  # Eq. 3, one definition: tetherkite.rotation
+matrix_from_paper_euler = paper_rotation  # Eq. 3, one definition: tetherkite.common.rotation
 
 
 def zyx_euler_from_matrix(r: np.ndarray) -> tuple[float, float, float]:

@@ -23,7 +23,7 @@ import struct
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tetherkite.mavlink_signing import (  # noqa: F401 - re-exported for the vehicles' tests
+from tetherkite.common.signing import (  # noqa: F401 - re-exported for the vehicles' tests
     MAX_SIGNED_STREAMS,
     SIGNING_UNITS_PER_S,
     SIGNING_WINDOW,

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from pydantic import ValidationError
 
-from autopilot.params import AutopilotParams
+from tetherkite.autopilot.params import AutopilotParams
 
 
 @dataclass(frozen=True)

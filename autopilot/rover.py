@@ -14,17 +14,17 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from autopilot import frames
-from autopilot.commander import OFFBOARD
-from autopilot.paramtable import rover_entries
-from autopilot.rover_control import (
+from tetherkite.autopilot import frames
+from tetherkite.autopilot.commander import OFFBOARD
+from tetherkite.autopilot.paramtable import rover_entries
+from tetherkite.autopilot.rover_control import (
     paper_velocity_xy,
     tracker_velocity_xy,
     unicycle_command,
     wheel_speeds,
 )
-from autopilot.setpoints import PositionSetpoint, parse_position_target
-from autopilot.vehicle import MavlinkVehicle
+from tetherkite.autopilot.setpoints import PositionSetpoint, parse_position_target
+from tetherkite.autopilot.vehicle import MavlinkVehicle
 
 SENSORS_PRESENT = (
     mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from autopilot.frames import wrap_pi
+from tetherkite.autopilot.frames import wrap_pi
 
 
 def tracker_velocity_xy(

@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.drone import DroneFirmware, DronePhysics
-from autopilot.link import parse_signing_key
-from autopilot.params import AutopilotParams
-from autopilot.rover import RoverFirmware, RoverPhysics
+from tetherkite.autopilot.drone import DroneFirmware, DronePhysics
+from tetherkite.autopilot.link import parse_signing_key
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.rover import RoverFirmware, RoverPhysics
 
 TICK0_RESEND_S = 0.2
 
@@ -54,7 +54,7 @@ def drone_physics(world_params) -> DronePhysics:
 
 
 def rover_physics(world_params) -> RoverPhysics:
-    from sim.vehicles import rover_properties
+    from tetherkite.sim.vehicles import rover_properties
 
     r = rover_properties()
     return RoverPhysics(float(r["wheel_radius"]), float(r["wheel_separation"]), MAX_WHEEL_SPEED)
@@ -117,7 +117,7 @@ class Simulator:
         record_truth: bool = True,
         trace_setpoints: bool = False,
     ):
-        from sim.world import World
+        from tetherkite.sim.world import World
 
         if not control_hz > 0:
             raise ValueError(f"control_hz: expected a positive rate, got {control_hz}")
@@ -345,7 +345,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from tetherkite.scenario import (
+    from tetherkite.app.scenario import (
         ScenarioError,
         default_scenario_path,
         load_scenario,

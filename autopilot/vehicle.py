@@ -12,12 +12,12 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from autopilot.commander import LAND, Commander, Mode, Result
-from autopilot.link import UdpLink
-from autopilot.params import AutopilotParams
-from autopilot.paramtable import ParamTable
-from autopilot.setpoints import InvalidSetpoint
-from autopilot.streams import StreamScheduler
+from tetherkite.autopilot.commander import LAND, Commander, Mode, Result
+from tetherkite.autopilot.link import UdpLink
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.paramtable import ParamTable
+from tetherkite.autopilot.setpoints import InvalidSetpoint
+from tetherkite.autopilot.streams import StreamScheduler
 
 MAV_AUTOPILOT_PX4 = mavlink2.MAV_AUTOPILOT_PX4
 ARM_FORCE_MAGIC = 21196

@@ -21,9 +21,9 @@ import time
 
 import numpy as np
 
-from mission.control_config import ControllerConfig
-from mission.fuzzy import build_axis
-from mission.fuzzy_compiled import CompiledFuzzy
+from tetherkite.mission.control_config import ControllerConfig
+from tetherkite.mission.fuzzy import build_axis
+from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
 
 
 def random_inputs(compiled: CompiledFuzzy, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -27,8 +27,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tetherkite.run import free_udp_ports  # noqa: E402
-from tetherkite.scenario import load_scenario, scenario_path  # noqa: E402
+from tetherkite.app.run import free_udp_ports  # noqa: E402
+from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
 
 
 def closed_loop_seconds(scenario: Path, folder: Path) -> float:
@@ -58,7 +58,7 @@ def closed_loop_seconds(scenario: Path, folder: Path) -> float:
 
 
 def bare_seconds(scenario: Path) -> float:
-    from sim.world import World
+    from tetherkite.sim.world import World
 
     scen = load_scenario(scenario)
     world = World(scen.world_params())

@@ -37,7 +37,7 @@ import numpy as np
 
 
 def _rt_client(port_q, result_q, n: int, rate: float):
-    from autopilot.probe import Probe
+    from tetherkite.autopilot.probe import Probe
 
     p = Probe()
     port_q.put(p.port)
@@ -57,7 +57,7 @@ def _rt_client(port_q, result_q, n: int, rate: float):
 
 
 def _lockstep_client(port_q, ticks: int):
-    from autopilot.probe import Probe
+    from tetherkite.autopilot.probe import Probe
 
     drone, rover = Probe(), Probe()
     port_q.put((drone.port, rover.port))
@@ -80,14 +80,14 @@ def _lockstep_client(port_q, ticks: int):
 
 
 def _sink_ports(n):
-    from autopilot.probe import Probe
+    from tetherkite.autopilot.probe import Probe
 
     return [Probe() for _ in range(n)]
 
 
 def realtime_latency(seconds: float) -> dict:
-    from autopilot.simulator import Simulator
-    from sim.params import WorldParams
+    from tetherkite.autopilot.simulator import Simulator
+    from tetherkite.sim.params import WorldParams
 
     ctx = mp.get_context("spawn")
     port_q, result_q = ctx.Queue(), ctx.Queue()
@@ -128,9 +128,9 @@ def realtime_latency(seconds: float) -> dict:
 
 
 def lockstep_overhead(sim_seconds: float) -> dict:
-    from autopilot.simulator import Simulator
-    from sim.params import WorldParams
-    from sim.world import World
+    from tetherkite.autopilot.simulator import Simulator
+    from tetherkite.sim.params import WorldParams
+    from tetherkite.sim.world import World
 
     wp = WorldParams()
     w = World(wp)
@@ -176,7 +176,7 @@ def lockstep_overhead(sim_seconds: float) -> dict:
 
 def closed_loop_cpu(scenario: str = "paper-fuzzy") -> dict:
     """CPU seconds of the lockstep simulator process over a whole scenario flown by the mission."""
-    from tetherkite.run import free_udp_ports
+    from tetherkite.app.run import free_udp_ports
 
     drone_port, rover_port = free_udp_ports(2)
     with tempfile.TemporaryDirectory(prefix="tk-bench-") as tmp:

@@ -22,8 +22,8 @@ import math
 import sys
 import time
 
-from sim.params import TetherParams
-from sim.world import World
+from tetherkite.sim.params import TetherParams
+from tetherkite.sim.world import World
 
 SEGMENTS = (5, 10, 20, 40)
 SECONDS = 5.0  # of sim time per run

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from tetherkite.proxy import Impairment, UdpProxy
+from tetherkite.app.proxy import Impairment, UdpProxy
 
 LOOP = "127.0.0.1"
 

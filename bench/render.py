@@ -32,7 +32,7 @@ def _run(out: Path, video: bool, scenario: str) -> float:
 
 
 def main() -> int:
-    from tetherkite.video import render_video
+    from tetherkite.app.video import render_video
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the smoke scenario instead of default")

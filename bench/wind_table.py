@@ -32,7 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tetherkite.scenario import load_scenario, scenario_path  # noqa: E402
+from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
 
 CONTROLLERS = ("fuzzy", "adaptive", "fuzzy-adaptive")
 WINDS = {"constant": "paper-wind", "gust-train": "gust-1cos", "dryden": "dryden-moderate"}

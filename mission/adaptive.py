@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from mission.control_config import AdaptiveConfig
+from tetherkite.mission.control_config import AdaptiveConfig
 
 
 def rover_reference_velocity(p_goal, p, p_goal_rate=None, rho: float = 1.0) -> np.ndarray:

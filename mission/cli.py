@@ -32,9 +32,9 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     # Imported here so `--help` answers at once; none of these loads physics.
-    from mission.link import LinkError
-    from mission.offboard import MissionError, OffboardMission
-    from tetherkite.scenario import ScenarioError, load_scenario, scenario_path
+    from tetherkite.mission.link import LinkError
+    from tetherkite.mission.offboard import MissionError, OffboardMission
+    from tetherkite.app.scenario import ScenarioError, load_scenario, scenario_path
 
     try:
         scenario = load_scenario(scenario_path(args.scenario))

@@ -1,7 +1,7 @@
 """Validated configuration of the ground-side mission (pydantic, unknown keys are errors).
 
 Nothing here knows the simulator: a user flying a real PX4 vehicle fills the same models. The
-scenario loader (tetherkite.scenario) builds a MissionConfig from a scenario file.
+scenario loader (tetherkite.app.scenario) builds a MissionConfig from a scenario file.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from mission.control_config import ControllerConfig
+from tetherkite.mission.control_config import ControllerConfig
 
 Vec2 = tuple[float, float]
 

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.control_config import TERMS, ControllerConfig
-from mission.fuzzy import TABLE_1, build_axis, rule_text
-from mission.fuzzy_compiled import CompiledFuzzy, FuzzyResult
+from tetherkite.mission.control_config import TERMS, ControllerConfig
+from tetherkite.mission.fuzzy import TABLE_1, build_axis, rule_text
+from tetherkite.mission.fuzzy_compiled import CompiledFuzzy, FuzzyResult
 
 WORDS: dict[str, dict[str, dict[str, str]]] = {
     "pitch": {

@@ -22,7 +22,7 @@ import numpy as np
 from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 
-from mission.control_config import ForceEstimatorConfig
+from tetherkite.mission.control_config import ForceEstimatorConfig
 
 
 def drone_force_from_loadcell(loadcell_force) -> np.ndarray:

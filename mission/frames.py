@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from tetherkite.rotation import paper_rotation  # noqa: F401 - Eq. 3, also used by controllers
+from tetherkite.common.rotation import paper_rotation  # noqa: F401 - Eq. 3, also used by controllers
 
 # ENU <-> NED swaps x and y and negates z; the matrix is its own inverse.
 _ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])

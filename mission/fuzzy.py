@@ -18,7 +18,7 @@ import numpy as np
 import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
-from mission.control_config import TERMS, FuzzyAxisConfig, FuzzyVariableConfig
+from tetherkite.mission.control_config import TERMS, FuzzyAxisConfig, FuzzyVariableConfig
 
 # Table 1: TABLE_1[row = input 2 term][column = input 1 term] -> output term.
 TABLE_1: dict[str, dict[str, str]] = {

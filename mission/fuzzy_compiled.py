@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from skfuzzy import control as ctrl
 
-from mission.fuzzy import INPUT1, INPUT2, OUTPUT, FuzzyAxis
+from tetherkite.mission.fuzzy import INPUT1, INPUT2, OUTPUT, FuzzyAxis
 
 
 class CompileError(ValueError):

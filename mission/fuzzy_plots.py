@@ -14,9 +14,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mission.control_config import ControllerConfig, FuzzyAxisConfig  # noqa: E402
-from mission.fuzzy import build_axis  # noqa: E402
-from mission.fuzzy_compiled import CompiledFuzzy  # noqa: E402
+from tetherkite.mission.control_config import ControllerConfig, FuzzyAxisConfig  # noqa: E402
+from tetherkite.mission.fuzzy import build_axis  # noqa: E402
+from tetherkite.mission.fuzzy_compiled import CompiledFuzzy  # noqa: E402
 
 LABELS = {
     "pitch": (

@@ -21,7 +21,7 @@ from collections.abc import Iterable
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from tetherkite.mavlink_signing import VerifyingMAVLink, signing_clock  # noqa: E402
+from tetherkite.common.signing import VerifyingMAVLink, signing_clock  # noqa: E402
 
 MAX_DATAGRAM = 65535
 
@@ -112,7 +112,7 @@ class MavLink:
             self._sock.bind(("127.0.0.1" if host.startswith("127.") else "0.0.0.0", 0))
             self.peer = (host, port)
         self._sock.setblocking(False)
-        # signatures verified before any timestamp is kept (tetherkite.mavlink_signing)
+        # signatures verified before any timestamp is kept (tetherkite.common.signing)
         self._mav = VerifyingMAVLink(None, srcSystem=source_system, srcComponent=source_component)
         self._mav.robust_parsing = True
         self.tlog = tlog

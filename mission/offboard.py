@@ -26,14 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from mission import frames, setpoints
-from mission.config import MissionConfig
-from mission.controllers import ControlInputs, make_controller
-from mission.force_estimator import ForceEstimator
-from mission.link import MavLink, TlogWriter, mavlink, parse_signing_key
-from mission.path import desired, reference_velocity
-from mission.runlog import CsvLog, JsonlLog
-from mission.telemetry import VehicleState
+from tetherkite.mission import frames, setpoints
+from tetherkite.mission.config import MissionConfig
+from tetherkite.mission.controllers import ControlInputs, make_controller
+from tetherkite.mission.force_estimator import ForceEstimator
+from tetherkite.mission.link import MavLink, TlogWriter, mavlink, parse_signing_key
+from tetherkite.mission.path import desired, reference_velocity
+from tetherkite.mission.runlog import CsvLog, JsonlLog
+from tetherkite.mission.telemetry import VehicleState
 
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_SET_MODE = 176

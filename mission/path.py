@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.config import PathConfig
+from tetherkite.mission.config import PathConfig
 
 
 @dataclass(frozen=True)

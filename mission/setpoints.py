@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mission import frames
-from mission.link import mavlink
+from tetherkite.mission import frames
+from tetherkite.mission.link import mavlink
 
 # SET_ATTITUDE_TARGET type_mask bits (common.xml ATTITUDE_TARGET_TYPEMASK)
 IGNORE_ROLL_RATE, IGNORE_PITCH_RATE, IGNORE_YAW_RATE = 1, 2, 4

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.params import LoadCellParams
+from tetherkite.sim.params import LoadCellParams
 
 
 @dataclass(frozen=True)

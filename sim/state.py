@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.loadcell import LoadCellSample
+from tetherkite.sim.loadcell import LoadCellSample
 
 __all__ = ["LoadCellSample", "WorldState"]
 

@@ -48,7 +48,7 @@ import math
 import numpy as np
 import pybullet as p
 
-from sim.params import TetherParams
+from tetherkite.sim.params import TetherParams
 
 LINK_RADIUS = 0.005  # m, collision capsule of a link (touches the ground when slack)
 GROUP_CHAIN, GROUP_WORLD = 2, 1  # collision groups: chain links collide with the ground only

@@ -18,7 +18,7 @@ ROVER_URDF = "rover.urdf"
 
 def asset_path(name: str) -> Path:
     """Absolute path of a file in ``sim/assets`` (works from an installed package too)."""
-    return Path(str(resources.files("sim") / "assets" / name))
+    return Path(str(resources.files("tetherkite.sim") / "assets" / name))
 
 
 @cache

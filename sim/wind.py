@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from sim.params import (
+from tetherkite.sim.params import (
     ConstantWind,
     DrydenWind,
     OneMinusCosineWind,

@@ -26,12 +26,12 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from sim.loadcell import LoadCell, LoadCellSample
-from sim.params import WorldParams, parse_world_params
-from sim.state import WorldState
-from sim.tether import CONTACT_MARGIN, GROUP_CHAIN, GROUP_WORLD, Tether
-from sim.vehicles import DRONE_URDF, ROVER_URDF, asset_path, rover_properties, urdf_mass
-from sim.wind import WindField, drag_force
+from tetherkite.sim.loadcell import LoadCell, LoadCellSample
+from tetherkite.sim.params import WorldParams, parse_world_params
+from tetherkite.sim.state import WorldState
+from tetherkite.sim.tether import CONTACT_MARGIN, GROUP_CHAIN, GROUP_WORLD, Tether
+from tetherkite.sim.vehicles import DRONE_URDF, ROVER_URDF, asset_path, rover_properties, urdf_mass
+from tetherkite.sim.wind import WindField, drag_force
 
 LEFT_WHEEL, RIGHT_WHEEL = 0, 1  # joint indices in rover.urdf
 

@@ -3,7 +3,7 @@
 import re
 from pathlib import Path
 
-from tetherkite.scenario import scenario_path
+from tetherkite.app.scenario import scenario_path
 
 
 def scenario_variant(

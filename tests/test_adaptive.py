@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from mission import adaptive
-from mission.control_config import AdaptiveConfig
+from tetherkite.mission import adaptive
+from tetherkite.mission.control_config import AdaptiveConfig
 
 
 def test_eq20_rover_reference_velocity():

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from tetherkite.run import free_udp_ports
+from tetherkite.app.run import free_udp_ports
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])

@@ -10,15 +10,15 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from autopilot import frames
-from autopilot.attitude import AttitudeTarget, pd_axes
-from autopilot.commander import OFFBOARD
-from autopilot.drone import DroneFirmware, DronePhysics
-from autopilot.mixer import MIXER, mix_rotors
-from autopilot.params import AutopilotParams
-from autopilot.setpoints import parse_attitude_target
-from autopilot.streams import StreamScheduler
-from sim.state import WorldState
+from tetherkite.autopilot import frames
+from tetherkite.autopilot.attitude import AttitudeTarget, pd_axes
+from tetherkite.autopilot.commander import OFFBOARD
+from tetherkite.autopilot.drone import DroneFirmware, DronePhysics
+from tetherkite.autopilot.mixer import MIXER, mix_rotors
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.setpoints import parse_attitude_target
+from tetherkite.autopilot.streams import StreamScheduler
+from tetherkite.sim.state import WorldState
 
 
 def _unit_quats(n, seed=7):

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from autopilot import frames
-from autopilot.attitude import AttitudeTarget, pd_rotor_deviation
-from autopilot.commander import LAND, LOITER, OFFBOARD, Commander, Mode, Result
-from autopilot.mixer import MIXER, hover_speed, max_thrust, mix
-from autopilot.params import AutopilotParams
-from autopilot.rover_control import paper_velocity, unicycle_command, wheel_speeds
-from autopilot.setpoints import InvalidSetpoint, parse_attitude_target
+from tetherkite.autopilot import frames
+from tetherkite.autopilot.attitude import AttitudeTarget, pd_rotor_deviation
+from tetherkite.autopilot.commander import LAND, LOITER, OFFBOARD, Commander, Mode, Result
+from tetherkite.autopilot.mixer import MIXER, hover_speed, max_thrust, mix
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.rover_control import paper_velocity, unicycle_command, wheel_speeds
+from tetherkite.autopilot.setpoints import InvalidSetpoint, parse_attitude_target
 
 
 def test_enu_ned_vectors():

@@ -9,9 +9,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 from test_autopilot_offboard import q_from_zyx
 
-from autopilot.params import AutopilotParams
-from autopilot.probe import Probe
-from autopilot.simulator import Simulator
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.probe import Probe
+from tetherkite.autopilot.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(120)
 TICKS = 120  # 2.4 s of sim time at 50 Hz
@@ -19,7 +19,7 @@ TICKS = 120  # 2.4 s of sim time at 50 Hz
 
 def fly_lockstep(seed: int):
     """Run a lockstep sim against a scripted client; return per-tick telemetry of both links."""
-    from sim.params import WorldParams
+    from tetherkite.sim.params import WorldParams
 
     drone, dgcs, rover, rgcs = (Probe() for _ in range(4))
     sim = Simulator(

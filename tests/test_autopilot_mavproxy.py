@@ -10,9 +10,9 @@ import threading
 import pexpect
 import pytest
 
-from autopilot.params import AutopilotParams
-from autopilot.probe import Probe
-from autopilot.simulator import Simulator
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.probe import Probe
+from tetherkite.autopilot.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -24,7 +24,7 @@ def _free_port() -> int:
 
 
 def test_mavproxy_sees_reads_arms_and_changes_mode(tmp_path):
-    from sim.params import WorldParams
+    from tetherkite.sim.params import WorldParams
 
     exe = shutil.which("mavproxy.py")
     assert exe, "MAVProxy is a test dependency (pyproject [test])"

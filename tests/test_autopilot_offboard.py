@@ -11,9 +11,9 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from autopilot.params import AutopilotParams
-from autopilot.probe import Probe
-from autopilot.simulator import Simulator
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.probe import Probe
+from tetherkite.autopilot.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -33,7 +33,7 @@ def q_from_zyx(roll, pitch, yaw):
 
 @pytest.fixture
 def running_sim():
-    from sim.params import WorldParams
+    from tetherkite.sim.params import WorldParams
 
     probes = [Probe() for _ in range(4)]
     sim = Simulator(

@@ -19,15 +19,15 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from autopilot.link import (
+from tetherkite.autopilot.link import (
     MAX_SIGNED_STREAMS,
     SIGNING_WINDOW,
     UdpLink,
     VerifyingMAVLink,
     parse_signing_key,
 )
-from autopilot.probe import Probe
-from autopilot.simulator import Simulator
+from tetherkite.autopilot.probe import Probe
+from tetherkite.autopilot.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(60)
 KEY = bytes(range(32))
@@ -284,7 +284,7 @@ def test_signature_check_costs_a_few_microseconds_per_frame():
 
 
 def test_signed_link_rejects_unsigned_and_wrongly_signed_commands():
-    from sim.params import WorldParams
+    from tetherkite.sim.params import WorldParams
 
     with pytest.raises(ValueError, match="signing-key"):
         parse_signing_key("abcd")

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from _scenario_helpers import scenario_variant
 
-from tetherkite.scenario import scenario_path
+from tetherkite.app.scenario import scenario_path
 
 pytestmark = pytest.mark.slow
 
@@ -47,7 +47,7 @@ def _check_paper_fuzzy(run: Path) -> dict[str, float]:
     figures["rover_goal_error"] = float(np.hypot(*(rover[-1, :2] - goal)))
     assert figures["rover_goal_error"] <= 0.1
 
-    # The rover has stopped from some time on (below 5 cm/s, as tetherkite.criteria reads it);
+    # The rover has stopped from some time on (below 5 cm/s, as tetherkite.app.criteria reads it);
     # the tension and angle settle after that.
     speed = np.linalg.norm(truth["rover_vel"][:, :2], axis=1)
     moving = np.nonzero(speed > 0.05)[0]

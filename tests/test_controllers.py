@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from mission.control_config import ControllerConfig
-from mission.controllers import (
+from tetherkite.mission.control_config import ControllerConfig
+from tetherkite.mission.controllers import (
     AdaptiveController,
     ControlInputs,
     FuzzyController,
@@ -21,7 +21,7 @@ from mission.controllers import (
     equilibrium_thrust,
     make_controller,
 )
-from mission.frames import from_heading, paper_rotation
+from tetherkite.mission.frames import from_heading, paper_rotation
 
 T_EQ, ALPHA, M, G = 4.0, 1.22, 1.0, 9.81
 
@@ -133,7 +133,7 @@ def test_adaptive_controller_signs():
 
 
 def test_fuzzy_adaptive_corrects_with_the_wind():
-    from mission.adaptive import AdaptiveWindEstimator, MomentumWindObserver
+    from tetherkite.mission.adaptive import AdaptiveWindEstimator, MomentumWindObserver
 
     assert isinstance(
         make_controller(ControllerConfig(kind="fuzzy-adaptive"), M, G).wind, MomentumWindObserver

@@ -2,7 +2,7 @@
 
 Each run is the real thing: `tetherkite sim` and `tetherkite mission` as two processes, joined
 through two `UdpProxy` relays (drone link, rover link) on loopback. Judged on the simulator's
-truth (truth.npz) with `tetherkite.criteria`.
+truth (truth.npz) with `tetherkite.app.criteria`.
 
 The lossy runs are real time: only there does the proxy's delay reach the loop (in lockstep the
 sim waits for the setpoint, so delay costs wall time, not sim time). Real time costs its duration
@@ -28,9 +28,9 @@ import pytest
 from _scenario_helpers import scenario_variant
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tetherkite import criteria
-from tetherkite.proxy import Impairment, UdpProxy
-from tetherkite.scenario import load_scenario
+from tetherkite.app import criteria
+from tetherkite.app.proxy import Impairment, UdpProxy
+from tetherkite.app.scenario import load_scenario
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 

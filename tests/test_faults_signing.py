@@ -17,9 +17,9 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from autopilot.params import AutopilotParams
-from autopilot.probe import Probe
-from autopilot.simulator import Simulator
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.probe import Probe
+from tetherkite.autopilot.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -31,7 +31,7 @@ Q_LEVEL_EAST = [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]  # yaw 9
 
 @pytest.fixture
 def signed_sim():
-    from sim.params import WorldParams
+    from tetherkite.sim.params import WorldParams
 
     probes = [Probe(signing_key=KEY) for _ in range(4)]
     sim = Simulator(
@@ -172,7 +172,7 @@ def test_forged_signatures_from_many_sources_do_not_grow_the_stream_table(signed
 
 
 def test_sim_binds_loopback_unless_asked():
-    from sim.params import WorldParams
+    from tetherkite.sim.params import WorldParams
 
     sim = Simulator(WorldParams(seed=1), AutopilotParams(), record_truth=False,
                     drone_ports=(40100, 40101), rover_ports=(40102, 40103))  # fmt: skip

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from mission.control_config import ForceEstimatorConfig
-from mission.force_estimator import ForceEstimator, drone_force_from_loadcell
+from tetherkite.mission.control_config import ForceEstimatorConfig
+from tetherkite.mission.force_estimator import ForceEstimator, drone_force_from_loadcell
 
 
 def test_direction_is_handled_once():

@@ -25,9 +25,9 @@ from hypothesis import HealthCheck, given, settings
 from pymavlink.dialects.v20 import common as mavlink2
 from test_fuzz_frames import bulk_inputs, frames
 
-from autopilot.params import AutopilotParams
-from autopilot.probe import Probe
-from autopilot.simulator import Simulator
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.probe import Probe
+from tetherkite.autopilot.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -43,7 +43,7 @@ class FuzzRig:
     """A Simulator with probes on all four destination ports, fed datagrams in bursts."""
 
     def __init__(self, signing_key: bytes | None = None):
-        from sim.params import WorldParams
+        from tetherkite.sim.params import WorldParams
 
         self.probes = [Probe() for _ in range(4)]
         p = self.probes

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from skfuzzy import control as ctrl
 
-from mission.control_config import ControllerConfig, FuzzyAxisConfig
-from mission.fuzzy import build_axis
-from mission.fuzzy_compiled import CompiledFuzzy
+from tetherkite.mission.control_config import ControllerConfig, FuzzyAxisConfig
+from tetherkite.mission.fuzzy import build_axis
+from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
 
 # scikit-fuzzy 0.5.0 itself calls np.maximum with three positional arguments
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")

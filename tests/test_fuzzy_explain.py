@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from mission import explain as ex
-from mission.control_config import TERMS, ControllerConfig
-from mission.fuzzy import build_axis
-from mission.fuzzy_compiled import CompiledFuzzy
-from mission.fuzzy_plots import (
+from tetherkite.mission import explain as ex
+from tetherkite.mission.control_config import TERMS, ControllerConfig
+from tetherkite.mission.fuzzy import build_axis
+from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
+from tetherkite.mission.fuzzy_plots import (
     control_surface,
     plot_memberships,
     plot_surface,
@@ -90,7 +90,7 @@ def test_cli_reads_a_controller_table(tmp_path, capsys):
 def test_figures_2_and_3(tmp_path):
     files = write_fuzzy_figures(ControllerConfig(), tmp_path)
     assert len(files) == 4
-    # the run folder's pair (tetherkite.plots calls these with the controller config)
+    # the run folder's pair (tetherkite.app.plots calls these with the controller config)
     files.append(plot_memberships(ControllerConfig(), tmp_path / "fig12_memberships.png"))
     files.append(plot_surface(ControllerConfig(), tmp_path / "fig13_surface.png", n=11))
     for f in files:

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from mission.control_config import TERMS, ControllerConfig, FuzzyAxisConfig
-from mission.fuzzy import TABLE_1, build_axis
-from mission.fuzzy_compiled import CompiledFuzzy
+from tetherkite.mission.control_config import TERMS, ControllerConfig, FuzzyAxisConfig
+from tetherkite.mission.fuzzy import TABLE_1, build_axis
+from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
 
 # Table 1 exactly as printed in the paper: rows input 2 NL..PL, columns input 1 NL..PL
 PRINTED = [

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from tetherkite.scenario import scenario_path
+from tetherkite.app.scenario import scenario_path
 
 
 @pytest.mark.parametrize(

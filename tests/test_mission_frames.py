@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pymavlink.quaternion import Quaternion
 
-from autopilot import frames as vehicle_frames
-from mission import frames
+from tetherkite.autopilot import frames as vehicle_frames
+from tetherkite.mission import frames
 
 
 def test_enu_ned_numbers():

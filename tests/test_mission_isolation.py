@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import mission
+import tetherkite.mission
 
 FORBIDDEN = ("sim", "autopilot", "pybullet")
 
@@ -19,7 +19,7 @@ def _mission_modules() -> list[str]:
 
 def test_every_mission_module_loads_without_physics_or_firmware():
     mods = _mission_modules()
-    assert "mission.offboard" in mods and "mission.controllers" in mods
+    assert "tetherkite.mission.offboard" in mods and "tetherkite.mission.controllers" in mods
     code = (
         "import importlib, sys\n"
         f"for m in {mods!r}:\n"
@@ -34,7 +34,7 @@ def test_every_mission_module_loads_without_physics_or_firmware():
 def test_mission_process_loading_a_scenario_never_loads_pybullet():
     code = (
         "import sys\n"
-        "from tetherkite.scenario import load_scenario, default_scenario_path\n"
+        "from tetherkite.app.scenario import load_scenario, default_scenario_path\n"
         "import mission.offboard\n"
         "cfg = load_scenario(default_scenario_path()).mission_config()\n"
         "print('pybullet' in sys.modules, cfg.control_hz)\n"

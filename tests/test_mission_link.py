@@ -3,7 +3,7 @@
 import socket
 import time
 
-from mission.link import MavLink, mavlink
+from tetherkite.mission.link import MavLink, mavlink
 
 
 def _vehicle(key=None, sysid=1):

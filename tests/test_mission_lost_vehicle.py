@@ -6,7 +6,7 @@ import subprocess
 import sys
 import time
 
-from tetherkite.run import free_udp_ports
+from tetherkite.app.run import free_udp_ports
 
 
 def test_client_exits_when_the_vehicles_fall_silent(tmp_path):

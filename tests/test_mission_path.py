@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from mission.config import PathConfig
-from mission.path import desired, reference_velocity
+from tetherkite.mission.config import PathConfig
+from tetherkite.mission.path import desired, reference_velocity
 
 
 def test_goal_reference_is_eq20_and_clipped():

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from mission import setpoints
-from mission.link import mavlink
+from tetherkite.mission import setpoints
+from tetherkite.mission.link import mavlink
 
 MAV = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
 

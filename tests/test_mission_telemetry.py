@@ -7,7 +7,7 @@ import numpy as np
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from mission.telemetry import VehicleState, px4_mode_name  # noqa: E402
+from tetherkite.mission.telemetry import VehicleState, px4_mode_name  # noqa: E402
 
 MAV = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
 

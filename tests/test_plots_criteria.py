@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mission.runlog import CSV_COLUMNS
-from tetherkite import criteria, plots
-from tetherkite.scenario import load_scenario
+from tetherkite.mission.runlog import CSV_COLUMNS
+from tetherkite.app import criteria, plots
+from tetherkite.app.scenario import load_scenario
 
 R = 50.0  # control rate of the synthetic run
 

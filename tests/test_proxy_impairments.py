@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from tetherkite.proxy import Impairment, UdpProxy
+from tetherkite.app.proxy import Impairment, UdpProxy
 
 LOOP = "127.0.0.1"
 _FMT = "!Id"  # sequence number, send time (time.time(), s)

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tetherkite import check, run, video
+from tetherkite.app import check, run, video
 
 BAD = Path(__file__).parent / "data" / "bad_scenarios"
 
@@ -87,7 +87,7 @@ def test_run_folder_holds_every_artifact(smoke_run):
 
 
 def test_log_csv_has_the_contract_columns_and_one_row_per_tick(smoke_run):
-    from mission.runlog import CSV_COLUMNS
+    from tetherkite.mission.runlog import CSV_COLUMNS
 
     out, _ = smoke_run
     with open(out / "log.csv", newline="") as f:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tetherkite import scenario as sc
+from tetherkite.app import scenario as sc
 
 BAD = Path(__file__).parent / "data" / "bad_scenarios"
 BAD_FILES = sorted(BAD.glob("*.toml"))

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from sim.world import World
+from tetherkite.sim.world import World
 
 PARAMS = {
     "seed": 11,

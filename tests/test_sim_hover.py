@@ -8,7 +8,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from sim.world import World
+from tetherkite.sim.world import World
 from tests._sim_helpers import ALPHA_EQ, T_EQ, G, hold_attitude, tether_span
 
 K_F = 2.2e-4

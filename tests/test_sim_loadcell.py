@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.loadcell import LoadCell
-from sim.params import LoadCellParams
+from tetherkite.sim.loadcell import LoadCell
+from tetherkite.sim.params import LoadCellParams
 
 
 def _run(params, seconds=10.0, dt=1 / 240, force=(1.0, -2.0, 3.0), seed=0):

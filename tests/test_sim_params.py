@@ -8,8 +8,8 @@ import sys
 import pybullet as p
 import pytest
 
-from sim.params import ParamsError, WorldParams, parse_world_params
-from sim.world import World
+from tetherkite.sim.params import ParamsError, WorldParams, parse_world_params
+from tetherkite.sim.world import World
 
 BAD = [
     ({"rover": {"mass": -1.0}}, "rover.mass"),

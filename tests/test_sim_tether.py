@@ -9,9 +9,9 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from sim.params import DRONE_ATTACH_DEPTH, ROVER_ATTACH_HEIGHT
-from sim.tether import LINK_RADIUS, chain_layout
-from sim.world import World
+from tetherkite.sim.params import DRONE_ATTACH_DEPTH, ROVER_ATTACH_HEIGHT
+from tetherkite.sim.tether import LINK_RADIUS, chain_layout
+from tetherkite.sim.world import World
 from tests._sim_helpers import move_drone, tether_span
 
 K, C, L = 20.0, 1.0, 5.0

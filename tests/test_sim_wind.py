@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from sim.params import DrydenWind
-from sim.wind import DrydenFilter, DrydenSource, dryden_low_altitude
-from sim.world import World
+from tetherkite.sim.params import DrydenWind
+from tetherkite.sim.wind import DrydenFilter, DrydenSource, dryden_low_altitude
+from tetherkite.sim.world import World
 from tests._sim_helpers import move_drone
 
 

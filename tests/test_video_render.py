@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 from test_plots_criteria import synthetic_run
 
-from tetherkite import video
-from tetherkite.video_scene import tension_colour
+from tetherkite.app import video
+from tetherkite.app.video_scene import tension_colour
 
 
 def _decode(path):

@@ -1,5 +1,5 @@
 import sys
 
-from tetherkite.cli import main
+from tetherkite.app.cli import main
 
 sys.exit(main())

@@ -3,7 +3,7 @@
 The frames are rebuilt from ``truth.npz`` (the simulator's state at every control tick) and
 ``explain.jsonl`` (the fuzzy decisions, for the HUD), not from a live simulation, so a run can
 be rendered again at another size or frame rate. Frames are rendered in parallel worker
-processes, each with its own pybullet client (``tetherkite.video_scene``), over ordered chunks
+processes, each with its own pybullet client (``tetherkite.app.video_scene``), over ordered chunks
 of frames; the parent only encodes. MP4 is ``mp4v`` (the opencv wheel has no H.264); WebM is
 VP9 when the wheel's FFmpeg can write it, VP8 otherwise (a note says so).
 """
@@ -89,7 +89,7 @@ def _load_explain(path: Path) -> tuple[np.ndarray, list[Any]]:
 
 def _run_settings(run_dir: Path, truth: dict[str, np.ndarray]) -> dict[str, Any]:
     """T_eq, alpha_eq, the tension band and the drone variant from the run's scenario.toml."""
-    from tetherkite.criteria import tension
+    from tetherkite.app.criteria import tension
 
     fallback = {
         "t_eq": float(np.median(tension(truth))) or 1.0,
@@ -102,7 +102,7 @@ def _run_settings(run_dir: Path, truth: dict[str, np.ndarray]) -> dict[str, Any]
     if not file.is_file():
         fallback["notes"].append("no scenario.toml: T_eq taken as the median tension")
         return fallback
-    from tetherkite.scenario import load_scenario
+    from tetherkite.app.scenario import load_scenario
 
     s = load_scenario(file)
     ctrl = s.mission_config().controller
@@ -117,8 +117,8 @@ def _run_settings(run_dir: Path, truth: dict[str, np.ndarray]) -> dict[str, Any]
 
 def build_frames(run_dir: Path, fps: float) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Per-frame poses, camera and HUD data, and the scene's settings."""
-    from tetherkite import criteria
-    from tetherkite.video_scene import chase_cameras
+    from tetherkite.app import criteria
+    from tetherkite.app.video_scene import chase_cameras
 
     truth = criteria.load_truth(run_dir / "truth.npz")
     t = np.asarray(truth["t"], dtype=float)
@@ -181,7 +181,7 @@ _CONF: dict[str, Any] = {}
 
 def _init_worker(scene_conf: dict[str, Any], width: int, height: int, quiet: bool = False) -> None:
     global _SCENE, _CONF
-    from tetherkite.video_scene import Scene
+    from tetherkite.app.video_scene import Scene
 
     if quiet:
         # pybullet's C code prints its EGL banner on fd 1; keep the parent's terminal clean
@@ -196,7 +196,7 @@ def _init_worker(scene_conf: dict[str, Any], width: int, height: int, quiet: boo
 
 
 def _render_chunk(chunk: list[dict[str, Any]]) -> tuple[list[bytes], str]:
-    from tetherkite.video_hud import HudData, draw
+    from tetherkite.app.video_hud import HudData, draw
 
     out = []
     for f in chunk:

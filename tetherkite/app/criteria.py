@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from tetherkite.scenario import Scenario, _attachment_heights
+from tetherkite.app.scenario import Scenario, _attachment_heights
 
 PX4_MAIN_MODE_OFFBOARD = 6
 ROVER_MOVING_SPEED = 0.05  # m/s: above this the rover still drives (settling not started)

@@ -23,9 +23,9 @@ FOV_DEG = 60.0
 
 def assets_dir() -> Path:
     """``sim/assets`` (the simulator's URDFs), found through the installed ``sim`` package."""
-    import sim
+    import tetherkite.sim
 
-    return Path(sim.__file__).resolve().parent / "assets"
+    return Path(tetherkite.sim.__file__).resolve().parent / "assets"
 
 
 def _find_urdf(*stems: str) -> Path | None:

@@ -22,7 +22,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from tetherkite.scenario import Scenario, ScenarioError, load_scenario
+from tetherkite.app.scenario import Scenario, ScenarioError, load_scenario
 
 PROGRESS = re.compile(r"progress t=([-+0-9.eE]+) rtf=([-+0-9.eE]+|inf|nan)")
 
@@ -181,7 +181,7 @@ def execute(
     workers: int | None = None,
 ) -> dict[str, Any]:
     """Run a loaded scenario into ``run_dir``; returns the summary (with timings added)."""
-    from tetherkite import criteria, plots
+    from tetherkite.app import criteria, plots
 
     run_dir.mkdir(parents=True, exist_ok=False)
     (run_dir / "scenario.toml").write_text(scenario.text, encoding="utf-8")
@@ -195,7 +195,7 @@ def execute(
     if (run_dir / "truth.npz").is_file():
         plots.make_all(scenario, run_dir)
         if video:
-            from tetherkite.video import render_video
+            from tetherkite.app.video import render_video
 
             render_video(
                 run_dir, width=video_size[0], height=video_size[1], fps=video_fps,

@@ -3,7 +3,7 @@
 A scenario composes the models of the parts that consume it (``sim.params`` for the world,
 ``autopilot.params`` for the firmware, ``mission.config`` for the ground client) plus two tables
 of its own: ``[faults]`` (what goes wrong on purpose) and ``[expect]`` (the pass criteria that
-``tetherkite.criteria`` checks). Unknown keys are errors at every level, because a misspelt gain
+``tetherkite.app.criteria`` checks). Unknown keys are errors at every level, because a misspelt gain
 silently replaced by its default is the worst kind of wrong result.
 
 Every validation error becomes one ``ScenarioError`` whose message is
@@ -83,7 +83,7 @@ Band = tuple[float, float]
 
 
 class Expect(_Strict):
-    """``[expect]``: pass criteria, each optional; ``tetherkite.criteria`` evaluates them.
+    """``[expect]``: pass criteria, each optional; ``tetherkite.app.criteria`` evaluates them.
 
     Time windows: "settled" means from ``settle_time`` [s] if given, otherwise from
     ``settle_margin`` seconds after the rover last moved faster than 0.05 m/s. "Flight" means
@@ -256,18 +256,18 @@ def load_scenario(path: str | Path | None) -> Scenario:
         raise ScenarioError(file, "file", "must be valid TOML", str(err)) from None
 
     top = _validate(file, _File, raw, prefix=())
-    world = _validate(file, _import("sim.params", "WorldParams"), _world_dict(top), _world_loc)
+    world = _validate(file, _import("tetherkite.sim.params", "WorldParams"), _world_dict(top), _world_loc)
     # A scenario's drone starts in the air on its tether: unless told otherwise its firmware
     # starts armed and holding there (autopilot.params: start_airborne).
     autopilot = _validate(
         file,
-        _import("autopilot.params", "AutopilotParams"),
+        _import("tetherkite.autopilot.params", "AutopilotParams"),
         {"start_airborne": True, **top.autopilot},
         ("autopilot",),
     )
     mission = _validate(
         file,
-        _import("mission.config", "MissionConfig"),
+        _import("tetherkite.mission.config", "MissionConfig"),
         _mission_dict(top, world),
         _mission_loc,
     )
@@ -284,7 +284,7 @@ def load_scenario(path: str | Path | None) -> Scenario:
 
 
 def _world_fields() -> dict[str, Any]:
-    return _import("sim.params", "WorldParams").model_fields
+    return _import("tetherkite.sim.params", "WorldParams").model_fields
 
 
 def _split_start(section: dict[str, Any], owner: str) -> tuple[dict[str, Any], Any]:
@@ -338,7 +338,7 @@ def _urdf_properties(name: str) -> dict[str, str]:
     """The ``<properties>`` attributes of a URDF in ``sim/assets`` (read as XML: no pybullet)."""
     import xml.etree.ElementTree as ET
 
-    spec = importlib.util.find_spec("sim")
+    spec = importlib.util.find_spec("tetherkite.sim")
     if spec is None or spec.origin is None:
         return {}
     file = Path(spec.origin).parent / "assets" / name
@@ -384,7 +384,7 @@ def _drone_mass(world: Any) -> float | None:
 
 
 def _mission_dict(top: _File, world: Any) -> dict[str, Any]:
-    fields = _import("mission.config", "MissionConfig").model_fields
+    fields = _import("tetherkite.mission.config", "MissionConfig").model_fields
     data: dict[str, Any] = {"path": top.path, "controller": top.controller}
     extra = {
         "control_hz": top.rates.control_hz,

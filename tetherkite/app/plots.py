@@ -28,8 +28,8 @@ matplotlib.use("Agg")  # headless: never open a window, never need a display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tetherkite import criteria  # noqa: E402
-from tetherkite.scenario import Scenario  # noqa: E402
+from tetherkite.app import criteria  # noqa: E402
+from tetherkite.app.scenario import Scenario  # noqa: E402
 
 DPI = 110
 ACTUAL = dict(color="tab:blue", lw=1.4)
@@ -197,7 +197,7 @@ def fuzzy_figures(scenario: Scenario, out_dir: Path) -> list[Path]:
     if "fuzzy" not in str(getattr(ctrl, "kind", "")):
         return []
     try:
-        module = importlib.import_module("mission.fuzzy_plots")
+        module = importlib.import_module("tetherkite.mission.fuzzy_plots")
     except ImportError:
         return []
     made = []

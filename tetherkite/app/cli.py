@@ -11,13 +11,13 @@ import sys
 
 # sub-command -> (module, one-line help); each module exposes main(argv) -> int
 COMMANDS: dict[str, tuple[str, str]] = {
-    "run": ("tetherkite.run", "run a scenario: sim + mission in lockstep, write a run folder"),
-    "check": ("tetherkite.check", "run many scenarios in parallel and print a pass/fail table"),
-    "sim": ("autopilot.simulator", "the simulator with both vehicles' MAVLink autopilots"),
-    "mission": ("mission.cli", "the ground-side offboard MAVLink client"),
-    "explain": ("mission.explain", "explain the fuzzy controller's decision for given inputs"),
-    "video": ("tetherkite.video", "render a recorded run folder to MP4 and WebM, headless"),
-    "proxy": ("tetherkite.proxy", "a UDP impairment proxy: loss, delay, jitter, duplication"),
+    "run": ("tetherkite.app.run", "run a scenario: sim + mission in lockstep, write a run folder"),
+    "check": ("tetherkite.app.check", "run many scenarios in parallel and print a pass/fail table"),
+    "sim": ("tetherkite.autopilot.simulator", "the simulator with both vehicles' MAVLink autopilots"),
+    "mission": ("tetherkite.mission.cli", "the ground-side offboard MAVLink client"),
+    "explain": ("tetherkite.mission.explain", "explain the fuzzy controller's decision for given inputs"),
+    "video": ("tetherkite.app.video", "render a recorded run folder to MP4 and WebM, headless"),
+    "proxy": ("tetherkite.app.proxy", "a UDP impairment proxy: loss, delay, jitter, duplication"),
 }
 
 

@@ -17,12 +17,12 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from tetherkite.scenario import ScenarioError, load_scenario, packaged_scenarios
+from tetherkite.app.scenario import ScenarioError, load_scenario, packaged_scenarios
 
 
 def _one(scenario_ref: str, run_dir: str) -> dict[str, Any]:
     """Worker: one run, no progress bar, no video; never raises (a crash is a failure)."""
-    from tetherkite.run import RunFailed, execute
+    from tetherkite.app.run import RunFailed, execute
 
     started = time.perf_counter()
     try:
