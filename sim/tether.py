@@ -48,6 +48,7 @@ import math
 import numpy as np
 import pybullet as p
 
+from tetherkite.common.frames import quat_z_onto
 from tetherkite.sim.params import TetherParams
 
 LINK_RADIUS = 0.005  # m, collision capsule of a link (touches the ground when slack)
@@ -79,17 +80,6 @@ def link_inertia(m: float, seg: float, dt: float) -> float:
     m l^2: 2e-4 of it at N = 20) and slows only how fast a slack link can pivot.
     """
     return max(m * seg * seg / 12.0, STABLE_TENSION * seg * dt * dt)
-
-
-def _quat_z_to(direction: np.ndarray) -> list[float]:
-    """Quaternion (x, y, z, w) turning +z onto a unit vector."""
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(np.dot(z, direction))
-    if c < -0.999999:
-        return [1.0, 0.0, 0.0, 0.0]
-    axis = np.cross(z, direction)
-    q = np.array([axis[0], axis[1], axis[2], 1.0 + c])
-    return (q / np.linalg.norm(q)).tolist()
 
 
 def z_axis(q) -> tuple[float, float, float]:
@@ -174,7 +164,7 @@ class Tether:
             p.GEOM_CAPSULE, radius=LINK_RADIUS, height=cap,
             collisionFramePosition=[0.0, 0.0, 0.5 * seg], physicsClientId=cid,
         )  # fmt: skip
-        quats = [_quat_z_to((pts[i + 1] - pts[i]) / seg) for i in range(n)]  # unit: exact links
+        quats = [quat_z_onto((pts[i + 1] - pts[i]) / seg) for i in range(n)]  # unit: exact links
         # the layout's bend at each joint, the child's orientation relative to its parent, goes
         # into the joint frames (resetJointStateMultiDof gives NaN beyond ~31 links in 3.2.7)
         rel = [

@@ -26,11 +26,12 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
+from tetherkite.common.urdf import DRONE_URDF, ROVER_URDF, urdf_mass
 from tetherkite.sim.loadcell import LoadCell, LoadCellSample
 from tetherkite.sim.params import WorldParams, parse_world_params
 from tetherkite.sim.state import WorldState
 from tetherkite.sim.tether import CONTACT_MARGIN, GROUP_CHAIN, GROUP_WORLD, Tether
-from tetherkite.sim.vehicles import DRONE_URDF, ROVER_URDF, asset_path, rover_properties, urdf_mass
+from tetherkite.sim.vehicles import asset_path, rover_properties
 from tetherkite.sim.wind import WindField, drag_force
 
 LEFT_WHEEL, RIGHT_WHEEL = 0, 1  # joint indices in rover.urdf
@@ -113,7 +114,7 @@ class World:
             flags=p.URDF_USE_INERTIA_FROM_FILE,
             physicsClientId=cid,
         )
-        scale = prm.rover.mass / urdf_mass(ROVER_URDF)
+        scale = prm.rover.mass / urdf_mass(asset_path(ROVER_URDF))
         for link in range(-1, p.getNumJoints(self.rover_id, physicsClientId=cid)):
             info = p.getDynamicsInfo(self.rover_id, link, physicsClientId=cid)
             # mass and damping in separate calls: pybullet 3.2.7 writes a child link's mass
