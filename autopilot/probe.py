@@ -2,44 +2,55 @@
 
 It listens like an SDK (``udpin`` on a port of its own, which the sim is told to send to) and
 answers the address the vehicle speaks from. It is not the mission client: it only proves the
-protocol edge works for a plain pymavlink user.
+protocol edge works for a plain pymavlink user. The socket, codec and datagram parsing are
+tetherkite.common.endpoint's.
 """
 
 from __future__ import annotations
 
 import select
-import socket
 import time
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from tetherkite.common.endpoint import LOOPBACK, MavlinkEndpoint
 
-class _Writer:
-    def __init__(self, probe: Probe):
-        self.probe = probe
+# SET_ATTITUDE_TARGET: quaternion and thrust, no body rates
+RATES_IGNORED = (
+    mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+    | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+    | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+)
+# SET_POSITION_TARGET_LOCAL_NED: a position only (velocity, acceleration, yaw, yaw rate ignored)
+POSITION_ONLY = (
+    mavlink2.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
 
-    def write(self, buf: bytes) -> None:
-        if self.probe.peer is not None:
-            self.probe.sock.sendto(buf, self.probe.peer)
 
+class Probe(MavlinkEndpoint):
+    """A ground-side MAVLink 2 endpoint bound to 127.0.0.1:<free port>.
 
-class Probe:
-    """A ground-side MAVLink 2 endpoint bound to 127.0.0.1:<free port>."""
+    With a key it signs what it sends; it only checks what the vehicle accepts, so it reads
+    everything it is sent, signed or not."""
 
     def __init__(self, sysid: int = 255, compid: int = 190, signing_key: bytes | None = None):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.port = self.sock.getsockname()[1]
+        super().__init__(
+            LOOPBACK, 0, sysid, compid, signing_key, allow_unsigned=lambda _msg_id: True
+        )
+        self.port = self.local_address[1]
         self.peer: tuple[str, int] | None = None
-        self.mav = mavlink2.MAVLink(_Writer(self), srcSystem=sysid, srcComponent=compid)
-        self.mav.robust_parsing = True
-        if signing_key is not None:
-            self.mav.signing.secret_key = signing_key
-            self.mav.signing.sign_outgoing = True
-            self.mav.signing.timestamp = int((time.time() - 1420070400) * 1e5)
-            # the probe only checks what the vehicle accepts; it reads everything it is sent
-            self.mav.signing.allow_unsigned_callback = lambda _mav, _msg_id: True
         self.backlog: list = []
+
+    def write(self, frame: bytes) -> None:
+        if self.peer is not None:
+            self.send_frame(frame, self.peer)
 
     def recv(self, timeout: float = 0.0) -> list:
         """Messages that arrive within ``timeout`` s (at least what is already waiting)."""
@@ -50,16 +61,17 @@ class Probe:
             ready, _, _ = select.select([self.sock], [], [], wait)
             if not ready:
                 break
-            data, addr = self.sock.recvfrom(65535)
+            got = self.read()
+            if got is None:
+                continue
+            data, addr = got
             # the vehicle is the first address that speaks; a stray sender (say a simulator of an
             # earlier test still sending to this recycled port) must not take the link
             if self.peer is None:
                 self.peer = addr
             elif addr != self.peer:
                 continue
-            for m in self.mav.parse_buffer(data) or []:
-                if m.get_type() != "BAD_DATA":
-                    out.append(m)
+            out += self.parse(data)
             if out and time.monotonic() >= end:
                 break
         return out
@@ -85,8 +97,7 @@ class Probe:
         self.mav.send(msg)
 
     def send_raw(self, data: bytes) -> None:
-        if self.peer is not None:
-            self.sock.sendto(data, self.peer)
+        self.write(data)
 
     def command(self, target: int, cmd: int, *params: float, timeout: float = 3.0):
         """COMMAND_LONG; returns the COMMAND_ACK (or None)."""
@@ -98,7 +109,7 @@ class Probe:
         self,
         q,
         thrust: float,
-        type_mask: int = 7,
+        type_mask: int = RATES_IGNORED,
         yaw_rate: float = 0.0,
         time_boot_ms: int = 0,
         target: int = 1,
@@ -115,7 +126,7 @@ class Probe:
         y=0.0,
         vx=0.0,
         vy=0.0,
-        type_mask: int = 0b110111111000,
+        type_mask: int = POSITION_ONLY,
         time_boot_ms: int = 0,
         target: int = 2,
     ) -> None:
@@ -139,6 +150,3 @@ class Probe:
                 0.0,
             )
         )
-
-    def close(self) -> None:
-        self.sock.close()

@@ -1,11 +1,11 @@
-"""MAVLink 2 signature checking that verifies before it remembers (both ends of a link).
+"""MAVLink 2 signing for both ends of a link: the key, and a signature check that verifies before
+it remembers.
 
 pymavlink 2.4.50's own ``check_signature`` records a stream's timestamp before it has checked the
 signature: one forged frame carrying a genuine sender's (link id, sysid, compid) and timestamp
 2^48 - 1 then makes every later genuine frame look like a replay, and every forged stream key is
-remembered. The vehicles' links (``autopilot.link``) and the ground client's (``mission.link``)
-both parse with :class:`VerifyingMAVLink` instead; it lives here, outside both, because the
-ground client must not import the vehicle firmware.
+remembered. Every endpoint (tetherkite.common.endpoint: the vehicles', the ground client's, the
+test probe's) parses with :class:`VerifyingMAVLink` instead.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import os
+import string
 import time
 from collections.abc import Callable
 
@@ -29,6 +30,25 @@ SIGNING_WINDOW = 60 * SIGNING_UNITS_PER_S
 MAX_SIGNED_STREAMS = 256
 # signature block: link_id (1), timestamp (6, little endian), signature (6)
 _SIG_LEN = 6
+
+
+class SigningKeyError(ValueError):
+    """A signing key that is not 64 hex digits; the message names the option."""
+
+
+def parse_signing_key(text: str | None) -> bytes | None:
+    """``--signing-key HEX``: the 32-byte MAVLink 2 secret from 64 hex digits, None for none.
+
+    The key itself is never echoed in the error: a mistyped secret is still nearly the secret."""
+    if text is None:
+        return None
+    if len(text) != 64:
+        got = f"{len(text)} characters"
+    elif not all(c in string.hexdigits for c in text):
+        got = "a character that is not a hex digit"
+    else:
+        return bytes.fromhex(text)
+    raise SigningKeyError(f"--signing-key: expected 64 hex digits (a 32-byte secret), got {got}")
 
 
 def signing_clock() -> int:
@@ -59,25 +79,6 @@ class VerifyingMAVLink(mavlink2.MAVLink):
         self.clock = clock
         self.future_timestamps = 0
         self.replays = 0
-
-    def parse_datagram(self, data: bytes) -> list:
-        """Every frame of one UDP datagram, parsed from a clean parser state.
-
-        pymavlink parses a byte stream: a frame cut short at the end of one datagram would stay in
-        its buffer and swallow the first frames of the next datagram, so one hostile or truncated
-        datagram could make the vehicle (or the ground client) lose the valid command after it.
-        Over UDP each datagram stands alone, so nothing is carried over."""
-        self._reset_parser()
-        try:
-            return self.parse_buffer(data) or []
-        finally:
-            self._reset_parser()
-
-    def _reset_parser(self) -> None:
-        self.buf = bytearray()
-        self.buf_index = 0
-        self.expected_length = mavlink2.HEADER_LEN_V1 + 2
-        self.have_prefix_error = False
 
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
         s = self.signing

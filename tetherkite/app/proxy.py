@@ -52,8 +52,11 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from tetherkite.common.endpoint import parse_address, read_datagram, udp_socket
+
 DIRECTIONS = ("forward", "reverse")
-_MAX_DATAGRAM = 65535
+# bursts of fuzz or telemetry must not be lost in the kernel before the impairment
+_RCVBUF = 4 * 1024 * 1024
 
 
 def _check_range(name: str, value: float, low: float, high: float) -> float:
@@ -122,20 +125,6 @@ class _Pending:
     cancelled: bool = field(default=False, compare=False)
 
 
-def parse_address(text: str, field_name: str = "address") -> tuple[str, int]:
-    """'HOST:PORT' or 'PORT' (loopback) -> (host, port), with an error naming the field."""
-    host, sep, port_text = text.rpartition(":")
-    if not sep:
-        host, port_text = "127.0.0.1", text
-    try:
-        port = int(port_text)
-    except ValueError:
-        port = -1
-    if not (0 <= port <= 65535) or not host:
-        raise ValueError(f"{field_name}: expected HOST:PORT with PORT in 0..65535, got {text!r}")
-    return host, port
-
-
 class UdpProxy:
     """A bidirectional UDP relay with seeded impairments, run in a thread (see the module doc)."""
 
@@ -159,17 +148,11 @@ class UdpProxy:
         self.counters = {d: Counters() for d in DIRECTIONS}
         self.forward_address = (forward[0], int(forward[1]))
         self.source_address: tuple[str, int] | None = None  # the sim's latest address
-        self._listen_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._listen_sock.bind((listen[0], int(listen[1])))
-        self._forward_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._forward_sock.bind((self._listen_sock.getsockname()[0], 0))
+        self._listen_sock = udp_socket(listen[0], listen[1], rcvbuf=_RCVBUF)
+        self._forward_sock = udp_socket(self._listen_sock.getsockname()[0], 0, rcvbuf=_RCVBUF)
         # kept so that the addresses can still be reported after stop() closed the sockets
         self._listen_addr = self._listen_sock.getsockname()
         self._relay_addr = self._forward_sock.getsockname()
-        for sock in (self._listen_sock, self._forward_sock):
-            sock.setblocking(False)
-            # bursts of fuzz or telemetry must not be lost in the kernel before the impairment
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 * 1024 * 1024)
         self._queue: list[_Pending] = []
         self._order = itertools.count()
         self._arrivals = {d: itertools.count() for d in DIRECTIONS}
@@ -233,12 +216,13 @@ class UdpProxy:
     def _drain(self, sock: socket.socket, direction: str) -> None:
         while True:
             try:
-                data, source = sock.recvfrom(_MAX_DATAGRAM)
-            except (BlockingIOError, InterruptedError):
-                return
+                got = read_datagram(sock)
             except OSError:
                 # ICMP port unreachable from an earlier send (the peer is not up yet): ignore
                 continue
+            if got is None:
+                return
+            data, source = got
             now = time.monotonic()
             if direction == "forward":
                 self.source_address = source
