@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tetherkite.autopilot.frames import wrap_pi
+from tetherkite.common.frames import wrap_pi
 
 
 class AttitudeTarget(NamedTuple):

@@ -8,74 +8,31 @@ PX4 rules copied here:
 - OFFBOARD is accepted only once a setpoint stream has run faster than ``offboard_min_rate_hz``
   (2 Hz) for longer than ``offboard_min_time`` (1 s);
 - in OFFBOARD, no setpoint for ``COM_OF_LOSS_T`` seconds triggers the failsafe action;
-- HEARTBEAT.custom_mode carries the main mode in bits 16-23 and the sub mode in bits 24-31.
+- HEARTBEAT.custom_mode carries the main mode in bits 16-23 and the sub mode in bits 24-31
+  (tetherkite.common.px4_modes, shared with the ground client).
 """
 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
 from enum import IntEnum
 
+from pymavlink.dialects.v20 import common as mavlink2
+
 from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.common.px4_modes import LAND, LOITER, OFFBOARD, STABILIZED, Mode
 
-
-class MainMode(IntEnum):
-    """PX4 main modes (px4_custom_mode.h)."""
-
-    MANUAL = 1
-    ALTCTL = 2
-    POSCTL = 3
-    AUTO = 4
-    ACRO = 5
-    OFFBOARD = 6
-    STABILIZED = 7
-
-
-class AutoSubMode(IntEnum):
-    """PX4 AUTO sub modes."""
-
-    READY = 1
-    TAKEOFF = 2
-    LOITER = 3
-    MISSION = 4
-    RTL = 5
-    LAND = 6
-
-
-@dataclass(frozen=True)
-class Mode:
-    """A (main, sub) PX4 mode; ``sub`` is 0 except for AUTO."""
-
-    main: int
-    sub: int = 0
-
-    @property
-    def custom_mode(self) -> int:
-        return (self.main << 16) | (self.sub << 24)
-
-    @property
-    def name(self) -> str:
-        if self.main == MainMode.AUTO:
-            return f"AUTO.{AutoSubMode(self.sub).name}"
-        return MainMode(self.main).name
-
-
-STABILIZED = Mode(MainMode.STABILIZED)
-OFFBOARD = Mode(MainMode.OFFBOARD)
-LAND = Mode(MainMode.AUTO, AutoSubMode.LAND)
-LOITER = Mode(MainMode.AUTO, AutoSubMode.LOITER)
 SUPPORTED_MODES = (STABILIZED, OFFBOARD, LAND, LOITER)
 
 
 class Result(IntEnum):
     """MAV_RESULT values used in COMMAND_ACK."""
 
-    ACCEPTED = 0
-    TEMPORARILY_REJECTED = 1
-    DENIED = 2
-    UNSUPPORTED = 3
-    FAILED = 4
+    ACCEPTED = mavlink2.MAV_RESULT_ACCEPTED
+    TEMPORARILY_REJECTED = mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+    DENIED = mavlink2.MAV_RESULT_DENIED
+    UNSUPPORTED = mavlink2.MAV_RESULT_UNSUPPORTED
+    FAILED = mavlink2.MAV_RESULT_FAILED
 
 
 class SetpointStream:
@@ -188,10 +145,12 @@ class Commander:
     @property
     def base_mode(self) -> int:
         """MAV_MODE_FLAG bits: CUSTOM_MODE_ENABLED, STABILIZE, GUIDED/AUTO, SAFETY_ARMED."""
-        flags = 1  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        flags |= 16  # STABILIZE_ENABLED: every mode here holds attitude
+        # every mode here holds attitude
+        flags = (
+            mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink2.MAV_MODE_FLAG_STABILIZE_ENABLED
+        )
         if self.mode in (OFFBOARD, LAND, LOITER):
-            flags |= 8 | 4  # GUIDED_ENABLED | AUTO_ENABLED
+            flags |= mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED | mavlink2.MAV_MODE_FLAG_AUTO_ENABLED
         if self.armed:
-            flags |= 128  # SAFETY_ARMED
+            flags |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
         return flags

@@ -1,13 +1,15 @@
-"""The drone's firmware: commander, attitude loop (Eq. 30-32), mixer, MAVLink telemetry.
+"""The drone's control side: commander, attitude loop (Eq. 30-32), mixer, failsafes.
 
-It runs at the physics rate inside the sim process: :meth:`DroneFirmware.control` turns the
-current WorldState into four rotor speeds. Modes:
+Plain code on sim time, no protocol: :meth:`DroneControl.control` turns the current WorldState
+into four rotor speeds at the physics rate; the MAVLink edge (:mod:`autopilot.mavlink_drone`)
+hands it checked setpoints and requests and reads its state for telemetry. Modes:
 
-- OFFBOARD: the last valid SET_ATTITUDE_TARGET. Its quaternion (LOCAL_NED -> FRD) becomes the
-  paper's (phi^d, theta^d, psi^d); its thrust the collective F = thrust * max_thrust with
-  max_thrust = 4 k_f w_max^2, hence omega^h = sqrt(F / 4 k_f) (Eq. 8). With the yaw-rate bit
-  not ignored, yaw tracks body_yaw_rate (FRD, positive clockwise from above, so psi_dot^d =
-  -body_yaw_rate) by integrating psi^d: the paper's experiment commanded yaw rate.
+- OFFBOARD: the last valid attitude setpoint (SET_ATTITUDE_TARGET). Its quaternion
+  (LOCAL_NED -> FRD) becomes the paper's (phi^d, theta^d, psi^d); its thrust the collective
+  F = thrust * max_thrust with max_thrust = 4 k_f w_max^2, hence omega^h = sqrt(F / 4 k_f)
+  (Eq. 8). With the yaw rate given, yaw tracks body_yaw_rate (FRD, positive clockwise from
+  above, so psi_dot^d = -body_yaw_rate) by integrating psi^d: the paper's experiment commanded
+  yaw rate.
 - STABILIZED (level hold): level, hold heading, keep the collective in force.
 - AUTO.LAND and the default failsafe: level, descend at land_speed, disarm when landed.
 - AUTO.LOITER: hold the 3-D position where engaged (see :mod:`autopilot.flight_modes`).
@@ -19,31 +21,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink2
 
-from tetherkite.autopilot import frames
 from tetherkite.autopilot.attitude import AttitudeTarget, pd_axes
-from tetherkite.autopilot.commander import LAND, LOITER, OFFBOARD, Mode
+from tetherkite.autopilot.control import Notice, Severity, VehicleControl
 from tetherkite.autopilot.flight_modes import PositionHold, VerticalSpeedLoop
 from tetherkite.autopilot.mixer import hover_speed, max_thrust, mix_rotors
-from tetherkite.autopilot.paramtable import drone_entries
-from tetherkite.autopilot.setpoints import (
-    ATT_THROTTLE_IGNORE,
-    AttitudeSetpoint,
-    parse_attitude_target,
-)
-from tetherkite.autopilot.vehicle import MavlinkVehicle
-
-# MAV_SYS_STATUS_SENSOR bits this simulated vehicle really has (truth-fed IMU and controllers)
-SENSORS_PRESENT = (
-    mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | mavlink2.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-    | mavlink2.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | mavlink2.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    | mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-)
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.setpoints import AttitudeSetpoint
+from tetherkite.common import frames
+from tetherkite.common.px4_modes import LAND, LOITER, OFFBOARD, Mode
 
 
 @dataclass(frozen=True)
@@ -65,33 +51,26 @@ class DronePhysics:
         return self.mass * self.gravity / self.max_thrust
 
 
-class DroneFirmware(MavlinkVehicle):
-    """sysid 1, MAV_TYPE_QUADROTOR."""
+class DroneControl(VehicleControl):
+    """The quadrotor's commander, attitude law and mixer.
+
+    Typed state it exposes (beside :class:`~autopilot.control.VehicleControl`'s): ``state`` (the
+    last WorldState observed), its attitude computed once per state for every reader: ``rot``
+    (R_enu_flu, 9 floats row-major), ``eta`` (the paper's phi, theta, psi), ``rate_flu`` (body
+    rates, FLU, rad/s); ``setpoint`` (the last valid AttitudeSetpoint) and
+    ``applied_setpoint_ms`` (its time_boot_ms once a physics step has flown it); ``target``
+    (the AttitudeTarget in force), ``collective`` (F, N) and ``rotor_speeds`` (rad/s).
+    """
 
     kind = "drone"
-    mav_type = mavlink2.MAV_TYPE_QUADROTOR
-    stream_defaults_hz = {
-        "HEARTBEAT": 1.0,
-        "ATTITUDE": 50.0,
-        "ATTITUDE_QUATERNION": 50.0,
-        "ATTITUDE_TARGET": 10.0,
-        "LOCAL_POSITION_NED": 50.0,
-        "SYS_STATUS": 1.0,
-        "EXTENDED_SYS_STATE": 1.0,
-        "HOME_POSITION": 0.5,
-        "BATTERY_STATUS": 1.0,
-        "SYSTEM_TIME": 1.0,
-    }
 
-    def __init__(self, physics: DronePhysics, ports=(14540, 14550), sysid: int = 1, **kw):
+    def __init__(self, physics: DronePhysics, params: AutopilotParams):
+        super().__init__(params)
         self.physics = physics
-        super().__init__(sysid, tuple(ports), **kw)
         self.setpoint: AttitudeSetpoint | None = None
-        self.setpoint_received_at = -math.inf
         self.target = AttitudeTarget()
         self.collective = 0.0
         self.state = None
-        self.home_ned = np.zeros(3)
         self._psi_track: float | None = None
         # what depends only on the setpoint (50 Hz), kept for the physics steps (240 Hz) using it
         self._sp_cache: AttitudeSetpoint | None = None
@@ -109,9 +88,6 @@ class DroneFirmware(MavlinkVehicle):
         self.eta: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.rate_flu: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def _param_entries(self):
-        return drone_entries(lambda: self.physics.hover_thrust, lambda: self.physics.max_thrust)
-
     # -- state in -----------------------------------------------------------------------
     def observe(self, state) -> None:
         """Latest WorldState (called after every physics step)."""
@@ -127,23 +103,18 @@ class DroneFirmware(MavlinkVehicle):
             self.commander.mode = LOITER
             self._on_arm_change(True)
 
-    def _preflight(self) -> tuple[bool, str]:
+    def preflight(self) -> tuple[bool, str]:
         if self.state is None:
             return False, "no state yet"
         if self.rot[8] < math.cos(self.params.max_tilt):
             return False, "vehicle not level"
         return True, ""
 
-    # -- setpoints ----------------------------------------------------------------------
-    def _on_setpoint_message(self, msg, now: float) -> bool:
-        if msg.get_type() != "SET_ATTITUDE_TARGET":
-            return False
-        sp = parse_attitude_target(msg)
+    # -- setpoints and transitions --------------------------------------------------------
+    def set_setpoint(self, sp: AttitudeSetpoint, now: float) -> None:
+        """A checked offboard attitude setpoint, received at sim time ``now``."""
         self.setpoint = sp
-        self.setpoint_received_at = now
-        self.last_setpoint_ms = self.setpoint.time_boot_ms
         self.commander.on_setpoint(now)
-        return True
 
     def _on_mode_change(self, old: Mode, new: Mode) -> None:
         self._enter(new)
@@ -176,7 +147,7 @@ class DroneFirmware(MavlinkVehicle):
         """Commander timers (offboard loss) and land detection; call once per physics step."""
         old = self.commander.mode
         for text in self.commander.update(now):
-            self.statustext(text, 2)  # MAV_SEVERITY_CRITICAL
+            self.notices.append(Notice(text, Severity.CRITICAL))
         if self.commander.mode != old:
             self._enter(self.commander.mode)
             if not self.commander.armed:
@@ -187,7 +158,7 @@ class DroneFirmware(MavlinkVehicle):
             if on_ground:
                 self._landed_since = self._landed_since if self._landed_since else now
                 if now - self._landed_since > 0.5:
-                    self.statustext(self.commander.disarm("landed"))
+                    self.notices.append(Notice(self.commander.disarm("landed"), Severity.INFO))
                     self._on_arm_change(False)
                     self._landed_since = None
             else:
@@ -237,9 +208,7 @@ class DroneFirmware(MavlinkVehicle):
             if self._sp_cache is not sp or self._sp_tilt != max_tilt:
                 # a setpoint arrives at the control rate but is used at every physics step:
                 # its angles, clipped (MPC_TILTMAX_AIR may change any time), and rates, once
-                phi_d, theta_d, psi_d = frames.paper_euler_from_matrix(
-                    frames.mavlink_quat_to_sim_matrix(sp.q)
-                )
+                phi_d, theta_d, psi_d = frames.paper_euler_of_attitude_quaternion(sp.q)
                 self._sp_cache, self._sp_tilt = sp, max_tilt
                 self._sp_fixed = (
                     min(max(phi_d, -max_tilt), max_tilt),
@@ -275,75 +244,3 @@ class DroneFirmware(MavlinkVehicle):
         else:
             self._psi_track = None
         return AttitudeTarget(phi_c, theta_c, frames.wrap_pi(psi_d), phi_rate, theta_rate, psi_rate)
-
-    # -- telemetry ----------------------------------------------------------------------
-    def _rates_frd(self) -> tuple[float, float, float]:
-        p, q, r = self.rate_flu
-        return p, -q, -r
-
-    def _msg_ATTITUDE(self):
-        if self.state is None:
-            return None
-        roll, pitch, yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(self.rot))
-        p, q, r = self._rates_frd()
-        return mavlink2.MAVLink_attitude_message(self.time_boot_ms, roll, pitch, yaw, p, q, r)
-
-    def _msg_ATTITUDE_QUATERNION(self):
-        if self.state is None:
-            return None
-        q = frames.rows_to_quat_wxyz(frames.rows_enu_flu_to_ned_frd(self.rot))
-        p, qq, r = self._rates_frd()
-        return mavlink2.MAVLink_attitude_quaternion_message(
-            self.time_boot_ms, *q, p, qq, r, [0.0, 0.0, 0.0, 0.0]
-        )
-
-    def _msg_ATTITUDE_TARGET(self):
-        t = self.target
-        r = frames.r_enu_flu_to_ned_frd(frames.matrix_from_paper_euler(t.phi, t.theta, t.psi))
-        q = frames.matrix_to_quat_wxyz(r)
-        thrust = self.collective / self.physics.max_thrust
-        return mavlink2.MAVLink_attitude_target_message(
-            self.time_boot_ms, 0, q, t.phi_rate, -t.theta_rate, -t.psi_rate, thrust
-        )
-
-    def _msg_LOCAL_POSITION_NED(self):
-        if self.state is None:
-            return None
-        p = frames.enu_to_ned_floats(self.state.drone_pos.tolist())
-        v = frames.enu_to_ned_floats(self.state.drone_vel.tolist())
-        return mavlink2.MAVLink_local_position_ned_message(self.time_boot_ms, *p, *v)
-
-    def _msg_SYS_STATUS(self):
-        enabled = SENSORS_PRESENT if self.commander.armed else 0
-        if self.commander.mode == OFFBOARD:
-            # OFFBOARD flies the paper's constant collective: no altitude or position loop
-            enabled &= ~(
-                mavlink2.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-                | mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-            )
-        return mavlink2.MAVLink_sys_status_message(
-            SENSORS_PRESENT, enabled, SENSORS_PRESENT, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0
-        )
-
-    def _msg_EXTENDED_SYS_STATE(self):
-        landed = mavlink2.MAV_LANDED_STATE_ON_GROUND
-        if self.state is not None and not bool(self.state.drone_contact_ground):
-            landed = mavlink2.MAV_LANDED_STATE_IN_AIR
-            if self.commander.mode == LAND and self.commander.armed:
-                landed = mavlink2.MAV_LANDED_STATE_LANDING
-        return mavlink2.MAVLink_extended_sys_state_message(0, landed)
-
-    def _msg_HOME_POSITION(self):
-        # no global frame in the sim: lat/lon/alt 0, local home = the start position (NED)
-        h = self.home_ned
-        return mavlink2.MAVLink_home_position_message(
-            0, 0, 0, h[0], h[1], h[2], [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
-        )
-
-    def _msg_BATTERY_STATUS(self):
-        # a bench supply: the sim has no battery model, so capacity and charge are unknown (-1)
-        cells = [4200] * 3 + [65535] * 7
-        return mavlink2.MAVLink_battery_status_message(0, 1, 1, 32767, cells, -1, -1, -1, -1)
-
-
-__all__ = ["DroneFirmware", "DronePhysics", "ATT_THROTTLE_IGNORE"]

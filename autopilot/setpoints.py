@@ -18,26 +18,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import reduce
+from operator import or_
 
-ATT_ROLL_RATE_IGNORE = 1
-ATT_PITCH_RATE_IGNORE = 2
-ATT_YAW_RATE_IGNORE = 4
-ATT_THRUST_BODY_SET = 32
-ATT_THROTTLE_IGNORE = 64
-ATT_ATTITUDE_IGNORE = 128
+from pymavlink.dialects.v20 import common as mavlink2
+
+# common.xml's ATTITUDE_TARGET_TYPEMASK bit 5 (THRUST_BODY_SET), absent from pymavlink 2.4.50
+ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET = 32
+
+
+def _defined_bits(enum: str) -> int:
+    """Every bit pymavlink's common.xml defines for the type_mask enum ``enum``."""
+    entries = mavlink2.enums[enum].items()
+    return reduce(or_, (bit for bit, e in entries if not e.name.endswith("_ENUM_END")), 0)
+
+
 ATT_KNOWN_BITS = (
-    ATT_ROLL_RATE_IGNORE
-    | ATT_PITCH_RATE_IGNORE
-    | ATT_YAW_RATE_IGNORE
-    | ATT_THRUST_BODY_SET
-    | ATT_THROTTLE_IGNORE
-    | ATT_ATTITUDE_IGNORE
+    _defined_bits("ATTITUDE_TARGET_TYPEMASK") | ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET
 )
-
-POS_X_IGNORE, POS_Y_IGNORE = 1, 2
-VEL_X_IGNORE, VEL_Y_IGNORE = 8, 16
-POS_KNOWN_BITS = 0x0FFF
-MAV_FRAME_LOCAL_NED = 1
+POS_KNOWN_BITS = _defined_bits("POSITION_TARGET_TYPEMASK")
+# the rover's plane: either of a pair ignored leaves the pair unused
+XY_IGNORE = mavlink2.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_Y_IGNORE
+VXY_IGNORE = (
+    mavlink2.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_VY_IGNORE
+)
 
 QUAT_NORM_TOLERANCE = 1e-2
 MAX_RATE = 20.0  # rad/s; beyond this a body rate is a corrupt value, not a command
@@ -89,7 +93,7 @@ def parse_attitude_target(msg) -> AttitudeSetpoint:
     if mask & ~ATT_KNOWN_BITS:
         raise InvalidSetpoint(name, "type_mask", f"only bits 0x{ATT_KNOWN_BITS:02x}", mask)
     q = None
-    if not mask & ATT_ATTITUDE_IGNORE:
+    if not mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
         qa = [float(c) for c in msg.q]
         if len(qa) != 4 or not all(map(math.isfinite, qa)):
             raise InvalidSetpoint(name, "q", "finite components", list(msg.q))
@@ -101,13 +105,13 @@ def parse_attitude_target(msg) -> AttitudeSetpoint:
         q = tuple(c / norm for c in qa)
     rates = []
     for bit, field in (
-        (ATT_ROLL_RATE_IGNORE, "body_roll_rate"),
-        (ATT_PITCH_RATE_IGNORE, "body_pitch_rate"),
-        (ATT_YAW_RATE_IGNORE, "body_yaw_rate"),
+        (mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE, "body_roll_rate"),
+        (mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE, "body_pitch_rate"),
+        (mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE, "body_yaw_rate"),
     ):
         rates.append(None if mask & bit else _finite(name, field, getattr(msg, field), MAX_RATE))
     thrust = None
-    if not mask & ATT_THROTTLE_IGNORE:
+    if not mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
         t = float(msg.thrust)
         if not (0.0 <= t <= 1.0):
             raise InvalidSetpoint(name, "thrust", "a normalised value in [0, 1]", msg.thrust)
@@ -120,7 +124,7 @@ def parse_attitude_target(msg) -> AttitudeSetpoint:
 def parse_position_target(msg) -> PositionSetpoint:
     """Check a SET_POSITION_TARGET_LOCAL_NED for the rover; raise InvalidSetpoint if bad."""
     name = "SET_POSITION_TARGET_LOCAL_NED"
-    if int(msg.coordinate_frame) != MAV_FRAME_LOCAL_NED:
+    if int(msg.coordinate_frame) != mavlink2.MAV_FRAME_LOCAL_NED:
         raise InvalidSetpoint(
             name, "coordinate_frame", "1 (MAV_FRAME_LOCAL_NED)", msg.coordinate_frame
         )
@@ -128,9 +132,9 @@ def parse_position_target(msg) -> PositionSetpoint:
     if mask & ~POS_KNOWN_BITS:
         raise InvalidSetpoint(name, "type_mask", f"only bits 0x{POS_KNOWN_BITS:03x}", mask)
     pos = vel = None
-    if not mask & (POS_X_IGNORE | POS_Y_IGNORE):
+    if not mask & XY_IGNORE:
         pos = (_finite(name, "x", msg.x, MAX_COORD), _finite(name, "y", msg.y, MAX_COORD))
-    if not mask & (VEL_X_IGNORE | VEL_Y_IGNORE):
+    if not mask & VXY_IGNORE:
         vel = (_finite(name, "vx", msg.vx, MAX_SPEED), _finite(name, "vy", msg.vy, MAX_SPEED))
     if pos is None and vel is None:
         raise InvalidSetpoint(name, "type_mask", "x, y and/or vx, vy used", mask)

@@ -17,22 +17,20 @@ same run however fast the machine.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import select
-import signal
-import sys
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
-from tetherkite.autopilot.drone import DroneFirmware, DronePhysics
-from tetherkite.autopilot.link import parse_signing_key
+from tetherkite.autopilot.drone import DroneControl, DronePhysics
+from tetherkite.autopilot.mavlink_drone import DroneMavlink
+from tetherkite.autopilot.mavlink_rover import RoverMavlink
 from tetherkite.autopilot.params import AutopilotParams
-from tetherkite.autopilot.rover import RoverFirmware, RoverPhysics
+from tetherkite.autopilot.rover import RoverControl, RoverPhysics
 
 TICK0_RESEND_S = 0.2
 
@@ -99,6 +97,10 @@ class TruthRecorder:
 class Simulator:
     """World + drone firmware (sysid 1) + rover firmware (sysid 2) + a clock.
 
+    Each vehicle's firmware is its control side (``drone``, ``rover``: commander, control law,
+    actuators) and its MAVLink edge (``drone_mavlink``, ``rover_mavlink``: links, telemetry,
+    commands, parameters); ``vehicles`` and ``mavlink`` list them in that order.
+
     Built directly from WorldParams and AutopilotParams so tests and the benchmark need no
     scenario file. ``trace_setpoints`` records (setpoint time_boot_ms, wall time of the physics
     step that first used it) for the latency benchmark.
@@ -127,12 +129,15 @@ class Simulator:
         self.world = World(world_params)
         self.dt = 1.0 / float(world_params.physics_hz)
         base = 0.0 if lockstep else None
-        common = dict(params=self.params, bind=bind, signing_key=signing_key, unix_time_base=base)
-        self.drone = DroneFirmware(drone_physics(world_params), drone_ports, **common)
-        self.rover = RoverFirmware(rover_physics(world_params), rover_ports, **common)
+        self.drone = DroneControl(drone_physics(world_params), self.params)
+        self.rover = RoverControl(rover_physics(world_params), self.params)
         self.vehicles = (self.drone, self.rover)
-        for v in self.vehicles:
-            v.lockstep_markers = self.lockstep
+        edge = dict(
+            bind=bind, signing_key=signing_key, unix_time_base=base, lockstep_markers=self.lockstep
+        )
+        self.drone_mavlink = DroneMavlink(self.drone, drone_ports, **edge)
+        self.rover_mavlink = RoverMavlink(self.rover, rover_ports, **edge)
+        self.mavlink = (self.drone_mavlink, self.rover_mavlink)
         self.truth = TruthRecorder() if record_truth else None
         self.tick = 0
         self.lockstep_timeouts = 0
@@ -145,12 +150,15 @@ class Simulator:
         for v in self.vehicles:
             v.observe(state)
         self.state = state
-        self._fds = [lk.sock for v in self.vehicles for lk in v.links]
+        self._fds = [lk.sock for m in self.mavlink for lk in m.links]
 
     # -- addresses ----------------------------------------------------------------------
     def listening(self) -> dict[str, list[tuple[str, int, int]]]:
         """vehicle -> [(local host, local port, destination port)] per link."""
-        return {v.kind: [(*lk.local_address, lk.dest[1]) for lk in v.links] for v in self.vehicles}
+        return {
+            m.control.kind: [(*lk.local_address, lk.dest[1]) for lk in m.links]
+            for m in self.mavlink
+        }
 
     @property
     def t(self) -> float:
@@ -160,7 +168,7 @@ class Simulator:
     def poll(self, ready=None) -> int:
         """Handle what waits on the links (only the sockets in ``ready``, when given)."""
         now = self.t
-        return sum(v.poll(now, ready) for v in self.vehicles)
+        return sum(m.poll(now, ready) for m in self.mavlink)
 
     def physics_step(self) -> None:
         now = self.t
@@ -181,9 +189,10 @@ class Simulator:
         state = world.state()
         self.state = state
         t = float(state.t)
-        for v in self.vehicles:
-            v.observe(state)
-            v.publish_due(t)
+        self.drone.observe(state)
+        self.drone_mavlink.publish_due(t)
+        self.rover.observe(state)
+        self.rover_mavlink.publish_due(t)
 
     def _tick_time(self, k: int) -> float:
         return k / self.control_hz
@@ -244,18 +253,18 @@ class Simulator:
     def _run_lockstep(self, end: float, stop: threading.Event, progress: bool) -> None:
         wall0, t0 = time.monotonic(), self.t
         last = [wall0]
-        for v in self.vehicles:
-            v.publish_due(self.t)
+        for m in self.mavlink:
+            m.publish_due(self.t)
         while not stop.is_set():
             t_k = self._tick_time(self.tick)
-            for v in self.vehicles:
-                v.begin_batch()  # the tick's telemetry leaves in one go, marker last
+            for m in self.mavlink:
+                m.begin_batch()  # the tick's telemetry leaves in one go, marker last
             while self.t < t_k - 1e-9:
                 self.physics_step()
             tick_ms = int(round(1000.0 * t_k))
-            for v in self.vehicles:
-                v.tick_marker(t_k)
-                v.flush()
+            for m in self.mavlink:
+                m.tick_marker(t_k)
+                m.flush()
             # after the tick has left: the client computes meanwhile (same snapshot either way)
             self._record_tick()
             if self.t >= end - 1e-9:
@@ -278,7 +287,7 @@ class Simulator:
         while not stop.is_set():
             if ready:
                 self.poll(ready)
-            got = {i for i, v in enumerate(self.vehicles) if v.last_setpoint_ms == tick_ms}
+            got = {i for i, m in enumerate(self.mavlink) if m.last_setpoint_ms == tick_ms}
             for i in got:
                 self._absent.discard(i)
                 self._answered = True
@@ -289,12 +298,12 @@ class Simulator:
             if not self._answered:
                 # nobody has spoken yet: hold tick 0 and keep announcing it
                 if now >= resend:
-                    for v in self.vehicles:
-                        for name in ("HEARTBEAT", *v.streams.interval):
-                            msg = v.build(name)
+                    for m in self.mavlink:
+                        for name in ("HEARTBEAT", *m.streams.interval):
+                            msg = m.build(name)
                             if msg is not None and name != "SYSTEM_TIME":
-                                v.send(msg)
-                        v.tick_marker(v.now)
+                                m.send(msg)
+                        m.tick_marker(m.now)
                     resend = now + TICK0_RESEND_S
                 ready = select.select(fds, [], [], max(0.0, min(resend - now, 0.05)))[0]
                 continue
@@ -302,103 +311,11 @@ class Simulator:
                 self.lockstep_timeouts += 1
                 self._absent |= waiting
                 for i in waiting:
-                    self.vehicles[i].statustext(f"Lockstep: tick {tick_ms} ms timed out", 4)
+                    self.mavlink[i].statustext(f"Lockstep: tick {tick_ms} ms timed out", 4)
                 return
             ready = select.select(fds, [], [], min(timeout - (now - started), 0.05))[0]
 
     def close(self) -> None:
-        for v in self.vehicles:
-            v.close()
+        for m in self.mavlink:
+            m.close()
         self.world.close()
-
-
-# -- the `tetherkite sim` command ------------------------------------------------------------
-def _ports(text: str, what: str) -> tuple[int, int]:
-    try:
-        a, b = (int(x) for x in text.split(","))
-    except ValueError:
-        raise SystemExit(f"{what}: expected two ports 'OFFBOARD,GCS', got {text!r}") from None
-    if not 0 < a < 65536:
-        raise SystemExit(f"{what}: expected the OFFBOARD port in 1..65535, got {a}")
-    if not 0 <= b < 65536:
-        raise SystemExit(f"{what}: expected the GCS port in 1..65535, or 0 for none, got {b}")
-    return a, b
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="tetherkite sim", description=__doc__.split("\n")[0])
-    p.add_argument("scenario", nargs="?", help="packaged scenario name or TOML file")
-    p.add_argument("--lockstep", action="store_true", help="step only when setpoints arrive")
-    p.add_argument(
-        "--drone-ports", default="14540,14550", help="OFFBOARD,GCS destination ports (GCS 0: none)"
-    )
-    p.add_argument(
-        "--rover-ports", default="14541,14551", help="OFFBOARD,GCS destination ports (GCS 0: none)"
-    )
-    p.add_argument("--bind", default="127.0.0.1", help="local address (loopback by default)")
-    p.add_argument("--truth-out", help="write truth.npz here at the end")
-    p.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
-    p.add_argument("--progress", action="store_true", help="print progress t=.. rtf=.. lines")
-    p.add_argument("--signing-key", help="MAVLink 2 signing key, 64 hex digits")
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    from tetherkite.app.scenario import (
-        ScenarioError,
-        default_scenario_path,
-        load_scenario,
-        scenario_path,
-    )
-
-    try:
-        path = scenario_path(args.scenario) if args.scenario else default_scenario_path()
-        scenario = load_scenario(path)
-    except ScenarioError as err:
-        print(f"tetherkite sim: {err}", file=sys.stderr)
-        return 2
-    try:
-        key = parse_signing_key(args.signing_key)
-    except ValueError as err:
-        print(f"tetherkite sim: {err}", file=sys.stderr)
-        return 2
-    duration = scenario.duration if args.duration is None else args.duration
-    if not duration > 0:
-        print(f"tetherkite sim: duration: expected > 0 s, got {duration}", file=sys.stderr)
-        return 2
-    sim = Simulator(
-        scenario.world_params(),
-        scenario.autopilot,
-        control_hz=scenario.rates.control_hz,
-        lockstep=args.lockstep,
-        drone_ports=_ports(args.drone_ports, "--drone-ports"),
-        rover_ports=_ports(args.rover_ports, "--rover-ports"),
-        bind=args.bind,
-        signing_key=key,
-    )
-    stop = threading.Event()
-
-    def _stop(signum, _frame):
-        stop.set()
-
-    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    clock = "lockstep" if args.lockstep else "real time"
-    for kind, links in sim.listening().items():
-        for host, port, dest in links:
-            print(f"{kind}: udp {host}:{port} -> 127.0.0.1:{dest}", flush=True)
-    print(f"sim: {Path(str(path)).stem}, {clock}, {duration:g} s", flush=True)
-    try:
-        sim.run(duration, stop, progress=args.progress)
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        if args.truth_out and sim.truth is not None:
-            sim.truth.save(args.truth_out)
-        print(
-            f"sim: stopped at t={sim.t:.3f} s, lockstep timeouts {sim.lockstep_timeouts}, "
-            f"invalid setpoints {sim.drone.invalid_setpoints + sim.rover.invalid_setpoints}",
-            flush=True,
-        )
-        sim.close()
-    return 0
