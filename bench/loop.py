@@ -61,12 +61,12 @@ def bare_seconds(scenario: Path) -> float:
     from tetherkite.sim.world import World
 
     scen = load_scenario(scenario)
-    world = World(scen.world_params())
+    world = World(scen.world)
     try:
         hover = world.hover_speed()
         world.set_rotor_speeds([hover] * 4)
         world.set_rover_brake(True)
-        steps = int(round(scen.duration * scen.world_params().physics_hz))
+        steps = int(round(scen.duration * scen.world.physics_hz))
         start = time.perf_counter()
         for _ in range(steps):
             world.step()

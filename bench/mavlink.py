@@ -103,8 +103,7 @@ def realtime_latency(seconds: float) -> dict:
         trace_setpoints=True,
         record_truth=False,
     )
-    sim.drone.commander.request_arm(0.0, True, force=True)
-    sim.drone._on_arm_change(True)
+    sim.drone.request_arm(0.0, True, force=True)
     stop = threading.Event()
     th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
     th.start()

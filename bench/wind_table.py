@@ -66,20 +66,18 @@ def _read_log(path: Path) -> dict[str, np.ndarray]:
 
 def _figures(run: Path, scenario_file: Path) -> dict[str, float]:
     scen = load_scenario(scenario_file)
-    mcfg = scen.mission_config()
+    mcfg = scen.mission
     truth = np.load(run / "truth.npz")
     log = _read_log(run / "log.csv")
     t = truth["t"]
-    winds = scen.world_params().wind
+    winds = scen.world.wind
     onset = min((getattr(w, "t_start", 0.0) for w in winds), default=0.0)
     span = t >= max(onset, 2.0)
     tension = np.linalg.norm(truth["tension_drone"], axis=1)
     goal = np.asarray(mcfg.path.goal)
     rover_err = float(np.hypot(*(truth["rover_pos"][-1, :2] - goal)))
     rel = truth["drone_pos"][-1] - truth["rover_pos"][-1]
-    l_eq = scen.world_params().tether.length + mcfg.controller.T_eq / (
-        scen.world_params().tether.stiffness
-    )
+    l_eq = scen.world.tether.length + mcfg.controller.T_eq / (scen.world.tether.stiffness)
     a = mcfg.controller.alpha_eq
     follow_err = float(
         math.hypot(math.hypot(rel[0], rel[1]) - l_eq * math.cos(a), rel[2] - l_eq * math.sin(a))

@@ -11,8 +11,9 @@ Sign conventions (pinned by tests/test_adaptive.py):
   drone (what the logs and the Fig. 9 plot show: +6 N for a 6 N wind along X_W), so the paper's
   quantity is ``-F_w_hat``: Eq. 17 reads ``u_o = -F_w_hat + T^d - K_o s_o`` and Eq. 22 reads
   ``dF_w_hat/dt = +Gamma s_o``.
-* s_o (Eq. 18) uses the drone's reference velocity = the rover's reference velocity (Eq. 20): the
-  drone is to move with the rover; the rotational part is left to the attitude loop.
+* s_o (Eq. 18) uses the drone's reference velocity = the rover's reference velocity (Eq. 20,
+  ``common/rover_law.py``): the drone is to move with the rover; the rotational part is left to
+  the attitude loop.
 * Eq. 28 in H: ``theta^f = k_t_theta (u_x + F_x^m)``. With the equilibrium T^d this is
   k_t_theta times the fuzzy pitch input 1 (F_x^m - T_x^eq): pulled harder -> lean back.
 * Eq. 29 in H with the load-cell sense of the force (the paper's experiment measured on the
@@ -29,15 +30,6 @@ import math
 import numpy as np
 
 from tetherkite.mission.control_config import AdaptiveConfig
-
-
-def rover_reference_velocity(p_goal, p, p_goal_rate=None, rho: float = 1.0) -> np.ndarray:
-    """Eq. 20: the rover's reference velocity dp_ir/dt = rho (p_i^d - p_i) + dp_i^d/dt."""
-    p_goal, p = np.asarray(p_goal, dtype=float), np.asarray(p, dtype=float)
-    rate = np.zeros_like(p) if p_goal_rate is None else np.asarray(p_goal_rate, dtype=float)
-    if rho < 0.0:
-        raise ValueError(f"rho: expected >= 0 (1/s), got {rho}")
-    return rho * (p_goal - p) + rate
 
 
 def velocity_error(drone_vel, drone_ref_vel) -> np.ndarray:

@@ -26,19 +26,33 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rover", help="rover link, default udpin:127.0.0.1:14541")
     p.add_argument("--log-dir", type=Path, help="write telemetry.tlog, log.csv, explain.jsonl here")
     p.add_argument("--signing-key", help="MAVLink 2 signing secret, 64 hex characters")
+    p.add_argument(
+        "--list-modules",
+        type=Path,
+        metavar="FILE",
+        help="debug: once both vehicles are heard, write the loaded Python modules to FILE",
+    )
     return p
+
+
+def _write_modules(path: Path) -> None:
+    """Every module this process has loaded, one per line (written whole, then renamed)."""
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text("".join(f"{name}\n" for name in sorted(sys.modules)), encoding="utf-8")
+    tmp.replace(path)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    # Imported here so `--help` answers at once; none of these loads physics.
-    from tetherkite.mission.link import LinkError
+    # Imported here so `--help` answers at once; none of these loads simulator code.
+    from tetherkite.common.config_errors import ScenarioError
+    from tetherkite.common.endpoint import LinkError
+    from tetherkite.common.signing import SigningKeyError
     from tetherkite.mission.offboard import MissionError, OffboardMission
-    from tetherkite.app.scenario import ScenarioError, load_scenario, scenario_path
+    from tetherkite.mission.scenario_reader import load_mission_config
 
     try:
-        scenario = load_scenario(scenario_path(args.scenario))
-        cfg = scenario.mission_config()
+        cfg = load_mission_config(args.scenario)
         link = cfg.link.model_copy(
             update={
                 k: v
@@ -52,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         cfg = cfg.model_copy(update={"link": link})
         mission = OffboardMission(cfg, lockstep=args.lockstep, log_dir=args.log_dir)
-    except (ScenarioError, LinkError) as exc:
+    except (ScenarioError, LinkError, SigningKeyError) as exc:
         print(f"tetherkite mission: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
@@ -60,8 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     def _stop(signum, _frame):
-        mission.phase = "done"
-        mission.stopped_reason = f"signal {signal.Signals(signum).name}"
+        mission.stop(f"signal {signal.Signals(signum).name}")
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
@@ -71,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     try:
-        return mission.run()
+        hook = None if args.list_modules is None else lambda: _write_modules(args.list_modules)
+        return mission.run(on_connected=hook)
     except MissionError as exc:
         print(f"tetherkite mission: {exc}", file=sys.stderr)
         return 1

@@ -35,7 +35,7 @@ class PathConfig(_Strict):
     speed: float = Field(0.2, gt=0, description="m/s along a line or circle")
     laps: float | None = Field(None, gt=0)
     k_g_p: Vec2 = Field((0.4, 0.4), description="ρ of Eq. 20 per axis, 1/s")
-    k_g_d: Vec2 = Field((1.0, 1.0), description="rover velocity-loop gain (sent as a parameter)")
+    k_g_d: Vec2 = Field((1.0, 1.0), description="k_g^d of Eq. 20: weight of the path velocity")
     max_speed: float = Field(1.0, gt=0, description="rover top speed, m/s")
     start_delay: float = Field(0.0, ge=0, description="s after OFFBOARD before the path starts")
 
@@ -71,7 +71,6 @@ class MissionConfig(_Strict):
     link: LinkConfig = LinkConfig()
     control_hz: float = Field(50.0, gt=0, le=500)
     duration: float = Field(40.0, gt=0, description="s of sim time, then the client exits")
-    seed: int = 0
     drone_mass: float = Field(1.0, gt=0, description="kg, for Eq. 6-8")
     gravity: float = Field(9.81, gt=0)
     prestream: float = Field(1.2, gt=1.0, description="s of setpoints before asking OFFBOARD")

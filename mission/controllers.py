@@ -31,10 +31,10 @@ from typing import Protocol
 
 import numpy as np
 
+from tetherkite.common.frames import from_heading, paper_rotation, to_heading, wrap_pi
 from tetherkite.mission import adaptive
 from tetherkite.mission.control_config import ControllerConfig
 from tetherkite.mission.explain import explain
-from tetherkite.mission.frames import from_heading, paper_rotation, to_heading, wrap_pi
 from tetherkite.mission.fuzzy import build_axis
 from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
 

@@ -2,7 +2,7 @@
 
 A path gives the rover's desired position p_i^d(t) and velocity ṗ_i^d(t) in the paper's world
 frame W (ENU, metres), with t counted from the moment the mission takes control. The reference
-velocity the mission sends to the rover is Eq. 20,
+velocity the mission sends to the rover is Eq. 20 (``common/rover_law.py``),
 
     ṗ_ir = ρ (p_i^d − p_i) + ṗ_i^d,
 
@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tetherkite.common.rover_law import reference_velocity_xy
 from tetherkite.mission.config import PathConfig
 
 
@@ -63,9 +64,17 @@ def desired(cfg: PathConfig, t: float) -> PathPoint:
 
 
 def reference_velocity(cfg: PathConfig, point: PathPoint, rover_pos: np.ndarray) -> np.ndarray:
-    """Eq. 20: ṗ_ir = k_g^p (p_i^d − p_i) + ṗ_i^d, clipped to cfg.max_speed (m/s)."""
-    rho = np.asarray(cfg.k_g_p, dtype=float)
-    ref = rho * (point.pos - np.asarray(rover_pos[:2], dtype=float)) + point.vel
+    """Eq. 20: ṗ_ir = k_g^p (p_i^d − p_i) + k_g^d ṗ_i^d, clipped to cfg.max_speed (m/s).
+
+    The paper prints Eq. 20 with ρ and a unit feed-forward and gives both gains in §6.1
+    (k_g^p = [0.4, 0.4], k_g^d = [1, 1]): k_g^d weights the path's own velocity ṗ^d."""
+    goal = (float(point.pos[0]), float(point.pos[1]))
+    goal_rate = (float(point.vel[0]), float(point.vel[1]))
+    kp = (float(cfg.k_g_p[0]), float(cfg.k_g_p[1]))
+    kd = (float(cfg.k_g_d[0]), float(cfg.k_g_d[1]))
+    ref = np.array(
+        reference_velocity_xy(float(rover_pos[0]), float(rover_pos[1]), goal, goal_rate, kp, kd)
+    )
     speed = float(np.hypot(*ref))
     if speed > cfg.max_speed:
         ref = ref * (cfg.max_speed / speed)

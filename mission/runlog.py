@@ -14,6 +14,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from tetherkite.mission.control_step import world_vector
+
 CSV_COLUMNS: tuple[str, ...] = (
     "t",
     "drone_mode",
@@ -144,3 +146,83 @@ class JsonlLog:
     def close(self) -> None:
         if not self._file.closed:
             self._file.close()
+
+
+class RunLog:
+    """The client's records of a flight in ``log_dir``: ``log.csv`` (one row per tick, the
+    columns of ``CSV_COLUMNS``) and ``explain.jsonl`` (the fuzzy decision of each tick)."""
+
+    def __init__(self, log_dir: str | os.PathLike[str]):
+        self.csv = CsvLog(os.path.join(log_dir, "log.csv"))
+        self.explain = JsonlLog(os.path.join(log_dir, "explain.jsonl"))
+
+    def write(self, t: float, drone, rover, out) -> None:
+        """One tick: ``drone``/``rover`` are the vehicles' states (mission.telemetry), ``out``
+        what the control step decided (mission.control_step.StepOutput)."""
+        inputs, cmd, att = out.inputs, out.cmd, out.attitude
+        lc = rover.last_sample
+        lc_w = world_vector(lc.force_ned) if lc is not None else np.full(3, np.nan)
+        f, fr = inputs.force, inputs.force_rate
+        roll_pitch = inputs.drone_attitude if inputs.drone_attitude is not None else (None, None)
+        tension = float(np.linalg.norm(f))
+        angle = math.atan2(-f[2], math.hypot(f[0], f[1])) if tension > 0 else math.nan
+        wind = cmd.wind_estimate if cmd is not None and cmd.wind_estimate is not None else None
+        w = wind if wind is not None else (None, None, None)
+        point, ref_vel = out.point, out.ref_vel
+        row = {
+            "t": t,
+            "drone_mode": drone.mode,
+            "armed": drone.armed,
+            "rover_x": inputs.rover_pos[0],
+            "rover_y": inputs.rover_pos[1],
+            "rover_z": inputs.rover_pos[2],
+            "rover_vx": inputs.rover_vel[0],
+            "rover_vy": inputs.rover_vel[1],
+            "rover_vz": inputs.rover_vel[2],
+            "rover_yaw": out.rover_yaw,
+            "drone_x": inputs.drone_pos[0],
+            "drone_y": inputs.drone_pos[1],
+            "drone_z": inputs.drone_pos[2],
+            "drone_vx": inputs.drone_vel[0],
+            "drone_vy": inputs.drone_vel[1],
+            "drone_vz": inputs.drone_vel[2],
+            "drone_roll": roll_pitch[0],
+            "drone_pitch": roll_pitch[1],
+            "drone_yaw": inputs.drone_yaw,
+            "loadcell_x": lc_w[0],
+            "loadcell_y": lc_w[1],
+            "loadcell_z": lc_w[2],
+            "fm_x": f[0],
+            "fm_y": f[1],
+            "fm_z": f[2],
+            "fm_rate_x": fr[0],
+            "fm_rate_y": fr[1],
+            "fm_rate_z": fr[2],
+            "tension": tension,
+            "tether_angle": angle,
+            "in1_pitch": cmd.in1_pitch if cmd else None,
+            "in2_pitch": cmd.in2_pitch if cmd else None,
+            "in1_yaw": cmd.in1_yaw if cmd else None,
+            "in2_yaw": cmd.in2_yaw if cmd else None,
+            "theta_f": cmd.theta_f if cmd else None,
+            "psi_f": cmd.psi_f if cmd else None,
+            "yaw_rate_d": out.yaw_rate,
+            "roll_d": att[0],
+            "pitch_d": att[1],
+            "yaw_d": att[2],
+            "thrust": out.thrust,
+            "wind_est_x": w[0],
+            "wind_est_y": w[1],
+            "wind_est_z": w[2],
+            "rover_goal_x": point.pos[0] if point is not None else None,
+            "rover_goal_y": point.pos[1] if point is not None else None,
+            "rover_cmd_vx": ref_vel[0],
+            "rover_cmd_vy": ref_vel[1],
+        }
+        self.csv.write(row)
+        expl = cmd.explanation if cmd is not None and cmd.explanation else {}
+        self.explain.write({"t": t, "pitch": expl.get("pitch"), "yaw": expl.get("yaw")})
+
+    def close(self) -> None:
+        self.csv.close()
+        self.explain.close()

@@ -12,16 +12,22 @@ Only fields and mask bits PX4 accepts are used, so the same client can fly PX4.
 from __future__ import annotations
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
-from tetherkite.mission import frames
-from tetherkite.mission.link import mavlink
+from tetherkite.common import frames
 
-# SET_ATTITUDE_TARGET type_mask bits (common.xml ATTITUDE_TARGET_TYPEMASK)
-IGNORE_ROLL_RATE, IGNORE_PITCH_RATE, IGNORE_YAW_RATE = 1, 2, 4
-# POSITION_TARGET_TYPEMASK: x y z (bits 0-2), accelerations (6-8), yaw (10), yaw rate (11)
-# ignored; vx vy vz (3-5) used.
-VELOCITY_ONLY_MASK = 0b0000_1101_1100_0111
-MAV_FRAME_LOCAL_NED = 1
+# POSITION_TARGET_TYPEMASK for a plane velocity: vx vy vz used; position, acceleration, yaw and
+# yaw rate ignored
+VELOCITY_ONLY_MASK = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
 
 
 def attitude_target(
@@ -34,10 +40,13 @@ def attitude_target(
     """SET_ATTITUDE_TARGET for the paper attitude (φ, θ, ψ) [rad], thrust 0..1, yaw rate [rad/s,
     counter-clockwise about Z_W] or None."""
     q = frames.attitude_target_quaternion(*attitude)
-    mask = IGNORE_ROLL_RATE | IGNORE_PITCH_RATE
+    mask = (
+        mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+        | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+    )
     body_yaw_rate = 0.0
     if yaw_rate is None:
-        mask |= IGNORE_YAW_RATE
+        mask |= mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
     else:
         body_yaw_rate = frames.yaw_rate_ned_from_paper(float(yaw_rate))
     thrust = min(1.0, max(0.0, float(thrust)))
@@ -52,7 +61,7 @@ def rover_velocity_target(boot_ms: int, target: tuple[int, int], velocity_w):
     return mavlink.MAVLink_set_position_target_local_ned_message(
         boot_ms,
         *target,
-        MAV_FRAME_LOCAL_NED,
+        mavlink.MAV_FRAME_LOCAL_NED,
         VELOCITY_ONLY_MASK,
         0.0,
         0.0,

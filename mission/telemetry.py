@@ -12,29 +12,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
-# PX4 custom_mode: main mode in bits 16-23, sub mode in bits 24-31.
-PX4_MAIN_MODES = {
-    1: "MANUAL",
-    2: "ALTCTL",
-    3: "POSCTL",
-    4: "AUTO",
-    5: "ACRO",
-    6: "OFFBOARD",
-    7: "STABILIZED",
-    8: "RATTITUDE",
-}
-PX4_AUTO_SUB_MODES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND"}
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-
-
-def px4_mode_name(custom_mode: int) -> str:
-    main = (custom_mode >> 16) & 0xFF
-    sub = (custom_mode >> 24) & 0xFF
-    name = PX4_MAIN_MODES.get(main, f"MODE{main}")
-    if main == 4:
-        name += "." + PX4_AUTO_SUB_MODES.get(sub, str(sub))
-    return name
+from tetherkite.common.px4_modes import Mode
 
 
 @dataclass
@@ -80,11 +60,11 @@ class VehicleState:
 
     @property
     def armed(self) -> bool:
-        return bool(self.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        return bool(self.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
     @property
     def mode(self) -> str:
-        return px4_mode_name(self.custom_mode)
+        return Mode.from_custom_mode(self.custom_mode).name
 
     @property
     def main_mode(self) -> int:

@@ -9,15 +9,6 @@ from tetherkite.mission import adaptive
 from tetherkite.mission.control_config import AdaptiveConfig
 
 
-def test_eq20_rover_reference_velocity():
-    v = adaptive.rover_reference_velocity([-5.0, 5.0], [-1.0, 2.0], rho=0.4)
-    assert np.allclose(v, [0.4 * -4.0, 0.4 * 3.0])
-    v = adaptive.rover_reference_velocity([1.0, 0.0], [0.0, 0.0], [0.5, 0.1], rho=1.0)
-    assert np.allclose(v, [1.5, 0.1])
-    with pytest.raises(ValueError, match="rho"):
-        adaptive.rover_reference_velocity([0, 0], [0, 0], rho=-1.0)
-
-
 def test_eq18_eq21_eq17():
     s = adaptive.velocity_error([1.0, 0.5, 0.0], [0.8, 0.5, 0.0])
     assert np.allclose(s, [0.2, 0.0, 0.0])

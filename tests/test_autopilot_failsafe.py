@@ -9,7 +9,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 from test_autopilot_offboard import q_from_zyx, running_sim, stream  # noqa: F401
 
-from tetherkite.autopilot.commander import LAND
+from tetherkite.common.px4_modes import LAND
 
 pytestmark = pytest.mark.timeout(120)
 

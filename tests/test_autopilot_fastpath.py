@@ -2,7 +2,8 @@
 
 The 240 Hz path runs on plain floats (rotation rows, Eq. 30-32 PD, Eq. 10 mixer), caches what
 depends only on the 50 Hz setpoint, and skips the stream table when nothing is due. Each of
-those is checked here against the straightforward version it replaced.
+those is checked here against the straightforward version it replaced; the rotation rows of
+common/frames.py are checked against scipy in tests/test_frames.py.
 """
 
 import math
@@ -10,39 +11,15 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tetherkite.autopilot import frames
 from tetherkite.autopilot.attitude import AttitudeTarget, pd_axes
-from tetherkite.autopilot.commander import OFFBOARD
-from tetherkite.autopilot.drone import DroneFirmware, DronePhysics
+from tetherkite.autopilot.drone import DroneControl, DronePhysics
 from tetherkite.autopilot.mixer import MIXER, mix_rotors
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.setpoints import parse_attitude_target
 from tetherkite.autopilot.streams import StreamScheduler
+from tetherkite.common import frames
+from tetherkite.common.px4_modes import OFFBOARD
 from tetherkite.sim.state import WorldState
-
-
-def _unit_quats(n, seed=7):
-    q = np.random.default_rng(seed).normal(size=(n, 4))
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
-
-
-def test_rotation_rows_match_the_matrix_forms():
-    omega = np.random.default_rng(8).normal(size=(200, 3))
-    for q, w in zip(_unit_quats(200), omega, strict=True):
-        r = frames.quat_xyzw_to_matrix(q)
-        rows = frames.quat_xyzw_rows(q.tolist())
-        assert np.array_equal(np.array(rows).reshape(3, 3), r)
-        assert frames.paper_euler_from_rows(rows) == frames.paper_euler_from_matrix(r)
-        m_ned = frames.r_enu_flu_to_ned_frd(r)
-        rows_ned = frames.rows_enu_flu_to_ned_frd(rows)
-        assert np.array_equal(np.array(rows_ned).reshape(3, 3), m_ned)
-        assert frames.zyx_euler_from_rows(rows_ned) == frames.zyx_euler_from_matrix(m_ned)
-        # R^T omega: numpy's product may round differently (fused multiply-add), not more
-        assert np.allclose(frames.body_rate_flu_rows(rows, w.tolist()), r.T @ w, atol=1e-15)
-        q_mav = frames.rows_to_quat_wxyz(rows_ned)
-        assert np.allclose(frames.quat_wxyz_to_matrix(q_mav), m_ned, atol=1e-12)
-        assert q_mav[0] >= 0.0
-        assert frames.paper_yaw_of_quat_xyzw(q.tolist()) == frames.sim_paper_euler(q)[2]
 
 
 def test_float_pd_and_mixer_are_eq30_32_and_eq10():
@@ -122,30 +99,26 @@ def _setpoint(q_wxyz, yaw_rate=None, time_boot_ms=20):
 
 
 def test_cached_setpoint_target_follows_the_tilt_limit_and_each_new_setpoint():
-    fw = DroneFirmware(DronePhysics(1.0, 2.2e-4, 300.0), ports=(1, 0), params=AutopilotParams())
-    try:
-        fw.observe(_state([0.0, 0.0, 0.0, 1.0], omega=(0.0, 0.0, 0.3)))
-        fw.commander.armed, fw.commander.mode = True, OFFBOARD
-        # paper pitch 0.5 rad about Y: within the default tilt limit (0.6 rad)
-        r = frames.r_enu_flu_to_ned_frd(frames.matrix_from_paper_euler(0.0, 0.5, 0.2))
-        fw.setpoint = _setpoint(frames.matrix_to_quat_wxyz(r))
-        fw.control(1 / 240)
-        assert math.isclose(fw.target.theta, 0.5, abs_tol=1e-12)
-        assert math.isclose(fw.target.psi, 0.2, abs_tol=1e-12)
-        # the body rate feeds the D term from the shared per-state attitude (FLU r = 0.3)
-        assert fw.rate_flu == (0.0, 0.0, 0.3)
-        fw.params = fw.params.model_copy(update={"max_tilt": 0.3})  # MPC_TILTMAX_AIR changed
-        fw.control(1 / 240)
-        assert fw.target.theta == 0.3
-        r = frames.r_enu_flu_to_ned_frd(frames.matrix_from_paper_euler(0.1, -0.2, 0.0))
-        fw.setpoint = _setpoint(frames.matrix_to_quat_wxyz(r), yaw_rate=-0.5, time_boot_ms=40)
-        psi0 = fw.eta[2]
-        for _ in range(3):
-            fw.control(1 / 240)
-        assert math.isclose(fw.target.phi, 0.1, abs_tol=1e-12)
-        assert math.isclose(fw.target.theta, -0.2, abs_tol=1e-12)
-        # yaw-rate mode: psi^d integrates psi_dot^d = -r_frd = 0.5 rad/s from the yaw held
-        assert math.isclose(fw.target.psi, psi0 + 3 * 0.5 / 240, abs_tol=1e-12)
-        assert fw.target.psi_rate == 0.5
-    finally:
-        fw.close()
+    drone = DroneControl(DronePhysics(1.0, 2.2e-4, 300.0), AutopilotParams())
+    drone.observe(_state([0.0, 0.0, 0.0, 1.0], omega=(0.0, 0.0, 0.3)))
+    drone.commander.armed, drone.commander.mode = True, OFFBOARD
+    # paper pitch 0.5 rad about Y: within the default tilt limit (0.6 rad)
+    drone.setpoint = _setpoint(frames.attitude_target_quaternion(0.0, 0.5, 0.2))
+    drone.control(1 / 240)
+    assert math.isclose(drone.target.theta, 0.5, abs_tol=1e-12)
+    assert math.isclose(drone.target.psi, 0.2, abs_tol=1e-12)
+    # the body rate feeds the D term from the shared per-state attitude (FLU r = 0.3)
+    assert drone.rate_flu == (0.0, 0.0, 0.3)
+    drone.params = drone.params.model_copy(update={"max_tilt": 0.3})  # MPC_TILTMAX_AIR changed
+    drone.control(1 / 240)
+    assert drone.target.theta == 0.3
+    q = frames.attitude_target_quaternion(0.1, -0.2, 0.0)
+    drone.setpoint = _setpoint(q, yaw_rate=-0.5, time_boot_ms=40)
+    psi0 = drone.eta[2]
+    for _ in range(3):
+        drone.control(1 / 240)
+    assert math.isclose(drone.target.phi, 0.1, abs_tol=1e-12)
+    assert math.isclose(drone.target.theta, -0.2, abs_tol=1e-12)
+    # yaw-rate mode: psi^d integrates psi_dot^d = -r_frd = 0.5 rad/s from the yaw held
+    assert math.isclose(drone.target.psi, psi0 + 3 * 0.5 / 240, abs_tol=1e-12)
+    assert drone.target.psi_rate == 0.5

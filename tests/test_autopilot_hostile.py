@@ -33,7 +33,7 @@ def _drained(sim, timeout: float = 30.0) -> None:
     end = time.monotonic() + timeout
     last, since = None, time.monotonic()
     while time.monotonic() < end:
-        n = sum(link.datagrams for v in sim.vehicles for link in v.links)
+        n = sum(link.datagrams for m in sim.mavlink for link in m.links)
         if n != last:
             last, since = n, time.monotonic()
         elif time.monotonic() - since > 0.3:
@@ -79,7 +79,7 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
         dict(q=good_q, thrust=0.4, type_mask=7 | 8 | 16),  # unknown bits
         dict(q=good_q, thrust=0.4, type_mask=3, yaw_rate=float("inf")),
     ]
-    before = sim.drone.invalid_setpoints
+    before = sim.drone_mavlink.invalid_setpoints
     texts = []
     for kw in bad:
         drone.attitude_target(
@@ -92,8 +92,8 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
     rover.position_target(x=nan, y=1.0, type_mask=0b110111111000)
     rover.position_target(x=1.0, y=1.0, type_mask=0xF000)
     texts += [m.text for m in drone.recv(0.3) if m.get_type() == "STATUSTEXT"]
-    assert sim.drone.invalid_setpoints - before >= len(bad)
-    assert sim.rover.invalid_setpoints >= 2
+    assert sim.drone_mavlink.invalid_setpoints - before >= len(bad)
+    assert sim.rover_mavlink.invalid_setpoints >= 2
     assert any("Rejected" in t for t in texts), texts
     # the last setpoint in force is still the good one
     sp = sim.drone.setpoint
@@ -113,4 +113,4 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
     assert pv.param_value == pytest.approx(phys.mass * phys.gravity / phys.max_thrust, rel=1e-6)
     ack = rover.command(2, mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1)
     assert ack is not None and ack.result == mavlink2.MAV_RESULT_ACCEPTED
-    assert sim.drone.links[0].bad_data + sim.rover.links[0].bad_data > 1000
+    assert sim.drone_mavlink.links[0].bad_data + sim.rover_mavlink.links[0].bad_data > 1000

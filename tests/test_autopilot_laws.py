@@ -1,4 +1,5 @@
-"""Frames, the PD law (Eq. 30-32), the mixer (Eq. 8, 10), setpoint checks, commander rules."""
+"""The PD law (Eq. 30-32), the mixer (Eq. 8, 10), setpoint checks, commander rules, the rover's
+drive. The frames are tests/test_frames.py's, Eq. 20 tests/test_rover_law.py's."""
 
 import math
 
@@ -6,50 +7,13 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tetherkite.autopilot import frames
 from tetherkite.autopilot.attitude import AttitudeTarget, pd_rotor_deviation
-from tetherkite.autopilot.commander import LAND, LOITER, OFFBOARD, Commander, Mode, Result
+from tetherkite.autopilot.commander import Commander, Result
 from tetherkite.autopilot.mixer import MIXER, hover_speed, max_thrust, mix
 from tetherkite.autopilot.params import AutopilotParams
-from tetherkite.autopilot.rover_control import paper_velocity, unicycle_command, wheel_speeds
+from tetherkite.autopilot.rover_control import unicycle_command, wheel_speeds
 from tetherkite.autopilot.setpoints import InvalidSetpoint, parse_attitude_target
-
-
-def test_enu_ned_vectors():
-    assert np.allclose(frames.enu_to_ned([1.0, 2.0, 3.0]), [2.0, 1.0, -3.0])
-    assert np.allclose(frames.ned_to_enu(frames.enu_to_ned([4, -5, 6])), [4, -5, 6])
-
-
-@pytest.mark.parametrize(
-    "phi,theta,psi", [(0.0, 0.1005, 0.0), (0.1, -0.2, 0.7), (-0.3, 0.25, -2.9)]
-)
-def test_paper_angles_map_exactly_to_frd(phi, theta, psi):
-    r = frames.matrix_from_paper_euler(phi, theta, psi)
-    assert np.allclose(frames.paper_euler_from_matrix(r), (phi, theta, psi))
-    # exact: R_ned_frd = Rz(pi/2 - psi) Rx(phi) Ry(-theta), the contract's mapping
-    r_ned = frames.r_enu_flu_to_ned_frd(r)
-    roll, pitch, yaw = frames.paper_to_frd_angles(phi, theta, psi)
-    expect = frames.matrix_from_paper_euler(roll, pitch, yaw)  # same Z-X-Y sequence
-    assert np.allclose(r_ned, expect)
-
-
-def test_positive_paper_pitch_is_nose_down():
-    # Eq. 3 with phi = psi = 0: third column [sin theta, 0, cos theta], thrust towards +X_B
-    r = frames.matrix_from_paper_euler(0.0, 0.1005, 0.0)
-    assert np.allclose(r[:, 2], [math.sin(0.1005), 0.0, math.cos(0.1005)])
-    q = frames.matrix_to_quat_wxyz(r)
-    q_xyzw = (q[1], q[2], q[3], q[0])
-    roll, pitch, yaw = frames.sim_attitude_frd(q_xyzw)
-    assert pitch == pytest.approx(-0.1005, abs=1e-9)
-    assert roll == pytest.approx(0.0, abs=1e-9)
-    assert yaw == pytest.approx(math.pi / 2, abs=1e-9)  # body x = east: heading 90 deg
-
-
-def test_mavlink_quat_roundtrip():
-    r = frames.matrix_from_paper_euler(0.05, -0.2, 1.0)
-    q_xyzw = np.roll(frames.matrix_to_quat_wxyz(r), -1)
-    q_mav = frames.sim_quat_to_mavlink(q_xyzw)
-    assert np.allclose(frames.mavlink_quat_to_sim_matrix(q_mav), r)
+from tetherkite.common.px4_modes import LAND, LOITER, OFFBOARD, Mode
 
 
 def test_pd_law_eq30_32():
@@ -158,9 +122,7 @@ def test_slow_stream_is_not_a_stream():
     assert c.request_mode(5.5, OFFBOARD)[0] == Result.TEMPORARILY_REJECTED
 
 
-def test_rover_law_eq20_and_drive():
-    v = paper_velocity([0, 0, 0], (-5.0, 5.0), (0.1, 0.0), (0.4, 0.4), (1.0, 1.0))
-    assert np.allclose(v, [0.4 * -5 + 0.1, 0.4 * 5])
+def test_rover_drive_follows_the_reference_velocity():
     fwd, rate = unicycle_command(np.array([0.0, 1.0]), 0.0, 2.0)  # goal to the left: turn CCW
     assert fwd == pytest.approx(0.0, abs=1e-12) and rate > 0
     left, right = wheel_speeds(0.5, 1.0, 0.033, 0.16, 6.0)

@@ -56,7 +56,7 @@ def test_mavproxy_sees_reads_arms_and_changes_mode(tmp_path):
     try:
         child.expect(["Detected vehicle 1:1", "online system 1"])
         child.expect(r"Saved (\d+) parameters")  # the whole list came over PARAM_REQUEST_LIST
-        assert int(child.match.group(1)) == len(sim.drone.table)
+        assert int(child.match.group(1)) == len(sim.drone_mavlink.table)
         child.sendline("param show MPC_THR_HOVER")
         phys = sim.drone.physics
         child.expect(r"MPC_THR_HOVER\s+([0-9.]+)")

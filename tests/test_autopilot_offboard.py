@@ -105,4 +105,4 @@ def test_offboard_pitch_step_is_followed_with_the_right_sign(running_sim):
     assert all(abs(p - 0.2) < 0.06 for p in late), late
     early = [p for t, p in att if 0.05 <= t <= 0.2]
     assert all(p > -0.1005 for p in early), early  # moving the right way from the start
-    assert sim.drone.invalid_setpoints == 0
+    assert sim.drone_mavlink.invalid_setpoints == 0

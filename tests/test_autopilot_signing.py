@@ -19,15 +19,15 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tetherkite.autopilot.link import (
+from tetherkite.autopilot.link import UdpLink
+from tetherkite.autopilot.probe import Probe
+from tetherkite.autopilot.simulator import Simulator
+from tetherkite.common.signing import (
     MAX_SIGNED_STREAMS,
     SIGNING_WINDOW,
-    UdpLink,
     VerifyingMAVLink,
     parse_signing_key,
 )
-from tetherkite.autopilot.probe import Probe
-from tetherkite.autopilot.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(60)
 KEY = bytes(range(32))
@@ -286,7 +286,7 @@ def test_signature_check_costs_a_few_microseconds_per_frame():
 def test_signed_link_rejects_unsigned_and_wrongly_signed_commands():
     from tetherkite.sim.params import WorldParams
 
-    with pytest.raises(ValueError, match="signing-key"):
+    with pytest.raises(ValueError, match="--signing-key: expected 64 hex digits"):
         parse_signing_key("abcd")
     assert parse_signing_key(KEY.hex()) == KEY
     plain, wrong, signed = Probe(), Probe(signing_key=bytes(32)), Probe(signing_key=KEY)
@@ -297,7 +297,8 @@ def test_signed_link_rejects_unsigned_and_wrongly_signed_commands():
         rover_ports=(sinks[0].port, sinks[1].port),
         signing_key=KEY,
     )
-    sim.drone.links.append(type(sim.drone.links[0])(signed.port, 1, signing_key=KEY, link_id=2))
+    links = sim.drone_mavlink.links
+    links.append(type(links[0])(signed.port, 1, signing_key=KEY, link_id=2))
     stop = threading.Event()
     th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
     th.start()
@@ -308,7 +309,7 @@ def test_signed_link_rejects_unsigned_and_wrongly_signed_commands():
         assert plain.command(1, arm, 1, timeout=1.0) is None
         assert wrong.command(1, arm, 1, timeout=1.0) is None
         assert not sim.drone.commander.armed
-        assert sum(lk.rejected_unsigned for lk in sim.drone.links) >= 2
+        assert sum(lk.rejected_unsigned for lk in sim.drone_mavlink.links) >= 2
         ack = signed.command(1, arm, 1)
         assert ack is not None and ack.result == 0 and sim.drone.commander.armed
     finally:

@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tetherkite.app.scenario import scenario_path
+from tetherkite.common.frames import from_heading, paper_rotation
 from tetherkite.mission.adaptive import lateral_damping_roll
 from tetherkite.mission.control_config import ControllerConfig
 from tetherkite.mission.controllers import ControlInputs, make_controller
-from tetherkite.mission.frames import from_heading, paper_rotation
-from tetherkite.app.scenario import scenario_path
 
 pytestmark = pytest.mark.slow
 

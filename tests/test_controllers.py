@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from tetherkite.common.frames import from_heading, paper_rotation
 from tetherkite.mission.control_config import ControllerConfig
 from tetherkite.mission.controllers import (
     AdaptiveController,
@@ -21,7 +22,6 @@ from tetherkite.mission.controllers import (
     equilibrium_thrust,
     make_controller,
 )
-from tetherkite.mission.frames import from_heading, paper_rotation
 
 T_EQ, ALPHA, M, G = 4.0, 1.22, 1.0, 9.81
 

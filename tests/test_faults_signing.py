@@ -57,7 +57,7 @@ def signed_sim():
 def _client(sim: Simulator, key: bytes | None) -> Probe:
     """A ground client writing to the drone's offboard socket (signed with `key`, or not)."""
     c = Probe(signing_key=key)
-    c.peer = sim.drone.links[0].local_address
+    c.peer = sim.drone_mavlink.links[0].local_address
     return c
 
 
@@ -83,7 +83,7 @@ def _forged(msg, sysid: int, compid: int, link_id: int, timestamp: int) -> bytes
 
 
 def _rejected(sim: Simulator) -> int:
-    return sum(lk.rejected_unsigned for lk in sim.drone.links)
+    return sum(lk.rejected_unsigned for lk in sim.drone_mavlink.links)
 
 
 def test_unsigned_arm_and_setpoint_are_refused_and_counted(signed_sim):
@@ -109,7 +109,7 @@ def test_wrongly_signed_arm_is_refused(signed_sim):
     try:
         assert impostor.command(1, ARM, 1, timeout=0.7) is None
         assert not sim.drone.commander.armed
-        assert sim.drone.links[0].mav.signing.badsig_count >= 1
+        assert sim.drone_mavlink.links[0].mav.signing.badsig_count >= 1
     finally:
         impostor.close()
 
@@ -164,7 +164,7 @@ def test_forged_signatures_from_many_sources_do_not_grow_the_stream_table(signed
             if i % 200 == 0:
                 time.sleep(0.01)
         time.sleep(0.3)
-        table = sim.drone.links[0].mav.signing.stream_timestamps
+        table = sim.drone_mavlink.links[0].mav.signing.stream_timestamps
         # only streams that proved the key may be remembered: here, none
         assert len(table) <= 1, f"{len(table)} stream keys kept from forged frames"
     finally:

@@ -56,7 +56,7 @@ class FuzzRig:
             signing_key=signing_key,
             record_truth=False,
         )
-        self.links = [lk for v in self.sim.vehicles for lk in v.links]
+        self.links = [lk for m in self.sim.mavlink for lk in m.links]
         self.sent = 0
         self.heartbeats = [0] * 4
         self._pending: list[bytes] = []
@@ -135,7 +135,7 @@ def _serve_valid_traffic(rig: FuzzRig, key: bytes | None):
     """After the fuzz: a parameter read is answered and a real arm command arms the drone."""
     sim = rig.sim
     client = Probe(signing_key=key)
-    drone_link = sim.drone.links[0]
+    drone_link = sim.drone_mavlink.links[0]
     stop = threading.Event()
     th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
     th.start()
@@ -214,7 +214,7 @@ def test_fuzzed_inputs_change_nothing_and_valid_traffic_is_still_served(signed):
             f"\nfuzz {'signed' if signed else 'unsigned'}: {rig.sent} inputs in {elapsed:.1f} s "
             f"(hypothesis {examples} in {t_hyp:.1f} s), sim t={rig.sim.t:.2f} s, "
             f"bad_data {bad}, rejected unsigned {rejected}, "
-            f"invalid setpoints {sum(v.invalid_setpoints for v in rig.sim.vehicles)}, "
+            f"invalid setpoints {sum(m.invalid_setpoints for m in rig.sim.mavlink)}, "
             f"heartbeats {rig.heartbeats}; over the last {untraced - warm + traced} inputs: "
             f"peak RSS {rss0 / 1024:.1f} -> {rss1 / 1024:.1f} MiB, gc objects {objects0} -> "
             f"{objects1}; traced heap growth over {traced}: {(mem1 - mem0) / 1024:.1f} KiB"

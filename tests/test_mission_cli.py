@@ -14,7 +14,7 @@ from tetherkite.app.scenario import scenario_path
     [
         (["--drone", "tcp:127.0.0.1:14540"], "expected udpin:HOST:PORT or udpout:HOST:PORT"),
         (["--rover", "udpin:127.0.0.1:99999"], "port must be 0..65535, got 99999"),
-        (["--signing-key", "abc"], "signing key: expected 64 hex characters"),
+        (["--signing-key", "abc"], "--signing-key: expected 64 hex digits"),
     ],
 )
 def test_bad_options_exit_2_and_write_nothing(tmp_path, args, says):
@@ -30,11 +30,23 @@ def test_bad_options_exit_2_and_write_nothing(tmp_path, args, says):
     assert not logs.exists()
 
 
-def test_a_bad_scenario_names_file_and_field(tmp_path):
+@pytest.mark.parametrize(
+    "old, new, says",
+    [
+        ("goal = [-1.0, 1.0]", "goal = [-1.0]", "path.goal: must have more items"),
+        ("T_eq = 4.0", "T_eq = -3", "controller.T_eq: must be > 0, got -3"),
+        ("mass = 1.0", "mass = -3", "drone.mass: must be > 0, got -3"),
+        ("[tether]", "[tethr]", "tethr: unknown key (not part of the schema)"),
+    ],
+)
+def test_a_bad_scenario_names_file_and_field(tmp_path, old, new, says):
+    """The client validates every table it reads (and the names of all tables, so a misspelt
+    one is not silently ignored); the simulator's own tables are validated by `tetherkite sim`
+    and `tetherkite run`, which load the simulator's models."""
     bad = tmp_path / "bad.toml"
     text = scenario_path("smoke").read_text()
-    assert "stiffness = 20.0" in text
-    bad.write_text(text.replace("stiffness = 20.0", "stiffness = -3"))
+    assert old in text
+    bad.write_text(text.replace(old, new, 1))
     proc = subprocess.run(
         [sys.executable, "-m", "tetherkite", "mission", str(bad), "--log-dir", str(tmp_path / "l")],
         capture_output=True,
@@ -42,5 +54,5 @@ def test_a_bad_scenario_names_file_and_field(tmp_path):
         timeout=60,
     )
     assert proc.returncode == 2
-    assert f"{bad}: tether.stiffness: must be > 0, got -3" in proc.stderr
+    assert f"{bad}: {says}" in proc.stderr
     assert not (tmp_path / "l").exists()

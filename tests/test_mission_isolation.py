@@ -1,43 +1,106 @@
-"""The ground client reaches the vehicles through MAVLink only (DESIGN.md): nothing it loads may
-be the simulator, the vehicle firmware or pybullet. This is what lets it fly PX4 unchanged."""
+"""The ground client reaches the vehicles through MAVLink only (DESIGN.md): the running mission
+process holds no module of the simulator, the vehicle firmware, the application or pybullet.
+This is what lets it fly PX4 unchanged. The process is asked, connected to real vehicles, which
+modules it has loaded (``--list-modules``); import lines are not grepped."""
 
-import pkgutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
-import tetherkite.mission
+import pytest
 
-FORBIDDEN = ("sim", "autopilot", "pybullet")
+from tetherkite.app.run import free_udp_ports
+from tetherkite.app.scenario import load_scenario, packaged_scenarios
+from tetherkite.mission.scenario_reader import load_mission_config
+
+FORBIDDEN_PREFIXES = ("tetherkite.sim", "tetherkite.autopilot", "tetherkite.app", "pybullet")
+GENERIC_TOP_LEVEL = ("sim", "autopilot", "mission")
+# `tetherkite mission` enters through the command-line dispatcher, which imports nothing itself
+DISPATCHER = ("tetherkite.app", "tetherkite.app.cli")
 
 
-def _mission_modules() -> list[str]:
-    return sorted(
-        f"mission.{m.name}" for m in pkgutil.iter_modules([str(Path(mission.__file__).parent)])
+def forbidden(modules: list[str]) -> list[str]:
+    """The modules of ``modules`` that a ground client must not hold."""
+    return [
+        m
+        for m in modules
+        if m.split(".")[0] in GENERIC_TOP_LEVEL
+        or (
+            m not in DISPATCHER and any(m == p or m.startswith(p + ".") for p in FORBIDDEN_PREFIXES)
+        )
+    ]
+
+
+def _wait_for(path: Path, procs, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while not path.exists():
+        for p in procs:
+            assert p.poll() is None, f"{p.args[3]} exited with {p.returncode}"
+        assert time.monotonic() < deadline, f"{path.name} never appeared"
+        time.sleep(0.1)
+
+
+def test_the_connected_mission_process_holds_no_simulator_module(tmp_path):
+    drone, rover = free_udp_ports(2)
+    listing = tmp_path / "modules.txt"
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "tetherkite", "sim", "smoke", "--duration", "60"]
+        + ["--drone-ports", f"{drone},0", "--rover-ports", f"{rover},0"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
-
-
-def test_every_mission_module_loads_without_physics_or_firmware():
-    mods = _mission_modules()
-    assert "tetherkite.mission.offboard" in mods and "tetherkite.mission.controllers" in mods
-    code = (
-        "import importlib, sys\n"
-        f"for m in {mods!r}:\n"
-        "    importlib.import_module(m)\n"
-        f"bad = sorted(n for n in sys.modules if n.split('.')[0] in {FORBIDDEN!r})\n"
-        "print(','.join(bad))\n"
+    mission = subprocess.Popen(
+        [sys.executable, "-m", "tetherkite", "mission", "smoke", "--list-modules", str(listing)]
+        + ["--drone", f"udpin:127.0.0.1:{drone}", "--rover", f"udpin:127.0.0.1:{rover}"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "", f"mission pulled in: {out.stdout.strip()}"
+    try:
+        _wait_for(listing, (sim, mission), timeout=60)
+    finally:
+        for p in (sim, mission):
+            p.kill()
+            p.wait(timeout=10)
+    modules = listing.read_text().split()
+    # the listing is the real one: the client's own code and its MAVLink codec are in it
+    assert "tetherkite.mission.offboard" in modules and "tetherkite.mission.vehicles" in modules
+    assert "pymavlink.dialects.v20.common" in modules
+    assert forbidden(modules) == []
 
 
-def test_mission_process_loading_a_scenario_never_loads_pybullet():
+def test_the_check_sees_a_simulator_module_when_one_is_loaded():
+    """Positive control: the same check on a process that composes a whole scenario (the
+    application's loader, which needs the sim's models) finds them."""
     code = (
         "import sys\n"
-        "from tetherkite.app.scenario import load_scenario, default_scenario_path\n"
-        "import mission.offboard\n"
-        "cfg = load_scenario(default_scenario_path()).mission_config()\n"
-        "print('pybullet' in sys.modules, cfg.control_hz)\n"
+        "from tetherkite.app.scenario import load_scenario\n"
+        "load_scenario('smoke')\n"
+        "print('\\n'.join(sorted(sys.modules)))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split()[0] == "False"
+    found = forbidden(out.stdout.split())
+    assert "tetherkite.sim.params" in found and "tetherkite.app.scenario" in found
+
+
+def test_generic_names_are_not_importable_from_outside_the_checkout(tmp_path):
+    for name in GENERIC_TOP_LEVEL:
+        proc = subprocess.run(
+            [sys.executable, "-c", f"import {name}"], cwd=tmp_path, capture_output=True, text=True
+        )
+        assert proc.returncode == 1 and "ModuleNotFoundError" in proc.stderr, name
+    proc = subprocess.run(
+        [sys.executable, "-c", "import tetherkite.sim, tetherkite.autopilot, tetherkite.mission"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("name", packaged_scenarios())
+def test_the_client_reads_its_tables_as_the_application_composes_them(name):
+    """``tetherkite mission`` reads its configuration without the simulator; ``tetherkite run``
+    composes it beside the world's. Both must give the same MissionConfig."""
+    assert load_mission_config(name) == load_scenario(name).mission

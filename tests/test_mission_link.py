@@ -3,7 +3,9 @@
 import socket
 import time
 
-from tetherkite.mission.link import MavLink, mavlink
+from pymavlink.dialects.v20 import common as mavlink
+
+from tetherkite.mission.link import MavLink
 
 
 def _vehicle(key=None, sysid=1):
@@ -45,7 +47,7 @@ def test_a_forged_future_timestamp_does_not_lock_out_the_signed_vehicle():
         assert _poll(link, 0.3) == []
         sock.sendto(_heartbeat(mav), dest)  # genuine, an ordinary timestamp
         assert [m.get_type() for m in _poll(link)] == ["HEARTBEAT"]
-        assert len(link._mav.signing.stream_timestamps) == 1
+        assert len(link.mav.signing.stream_timestamps) == 1
     finally:
         sock.close()
         link.close()

@@ -5,9 +5,9 @@ import math
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import common as mavlink
 
 from tetherkite.mission import setpoints
-from tetherkite.mission.link import mavlink
 
 MAV = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
 

@@ -7,7 +7,7 @@ import numpy as np
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from tetherkite.mission.telemetry import VehicleState, px4_mode_name  # noqa: E402
+from tetherkite.mission.telemetry import VehicleState  # noqa: E402
 
 MAV = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
 
@@ -49,9 +49,3 @@ def test_loadcell_samples_are_queued_in_time_order_without_repeats():
     assert [s.t for s in samples] == [0.001, 0.0135]
     assert np.array_equal(samples[-1].force_ned, [2.0, 0.0, 0.0])
     assert st.take_samples() == [] and st.stale_dropped == 3
-
-
-def test_px4_mode_names_follow_the_custom_mode_encoding():
-    assert px4_mode_name(6 << 16) == "OFFBOARD"
-    assert px4_mode_name((4 << 16) | (3 << 24)) == "AUTO.LOITER"
-    assert px4_mode_name((4 << 16) | (6 << 24)) == "AUTO.LAND"

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tetherkite.mission.runlog import CSV_COLUMNS
 from tetherkite.app import criteria, plots
 from tetherkite.app.scenario import load_scenario
+from tetherkite.mission.runlog import CSV_COLUMNS
 
 R = 50.0  # control rate of the synthetic run
 
@@ -27,7 +27,7 @@ def synthetic_run(run_dir: Path, scenario: str = "paper-fuzzy", duration: float 
     duration = s.duration if duration is None else duration
     t = np.arange(0.0, duration + 1e-9, 1 / R)
     n = len(t)
-    cfg = s.mission_config()
+    cfg = s.mission
     goal = np.asarray(cfg.path.goal)
     approach = 1 - np.exp(-0.4 * t)
     approach[t > 0.75 * duration] = 1.0  # the rover arrives and stops
@@ -39,13 +39,13 @@ def synthetic_run(run_dir: Path, scenario: str = "paper-fuzzy", duration: float 
     drone = rover + np.array([d_eq, 0.0, h_eq - 0.033])
     T, a = cfg.controller.T_eq, cfg.controller.alpha_eq
     f_drone = np.tile([-T * math.cos(a), 0.0, -T * math.sin(a)], (n, 1))
-    segs = s.world_params().tether.segments
+    segs = s.world.tether.segments
     anchor = rover + [0, 0, 0.16]
     attach = drone - [0, 0, 0.03]
     w = np.linspace(0, 1, segs + 1)[None, :, None]
     points = anchor[:, None, :] * (1 - w) + attach[:, None, :] * w
     wind = np.zeros((n, 3))
-    for ev in s.world_params().wind:
+    for ev in s.world.wind:
         if ev.force is not None:
             wind[t >= ev.t_start] = ev.force
     mode = np.full(n, 6)
@@ -122,7 +122,7 @@ def test_settle_window_starts_after_the_rover_stops(tmp_path):
     truth = criteria.load_truth(tmp_path / "truth.npz")
     start, _ = criteria.settle_start(s, truth)
     # speed 0.4 |goal| exp(-0.4 t) drops below 0.05 m/s at t = ln(0.4 |goal| / 0.05) / 0.4
-    speed0 = 0.4 * math.hypot(*s.mission_config().path.goal)
+    speed0 = 0.4 * math.hypot(*s.mission.path.goal)
     stop = math.log(speed0 / criteria.ROVER_MOVING_SPEED) / 0.4 - 2 / R
     assert stop <= start <= stop + s.expect.settle_margin + 2 / R
 
@@ -174,14 +174,3 @@ def test_plots_are_written_as_pngs(tmp_path):
     assert "fig9_wind_estimate.png" in names  # the adaptive controller logs its estimate
     for p in made:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
-
-
-def test_paper_attitude_angles_from_quaternions():
-    """Eq. 3 (Z-X-Y): a pure pitch theta about Y_B tilts the body z axis to [sin th, 0, cos th]."""
-    th = 0.1
-    q = np.array([[0.0, math.sin(th / 2), 0.0, math.cos(th / 2)]])
-    phi, theta, psi = plots._euler_zxy(q)[0]
-    assert (phi, theta, psi) == pytest.approx((0.0, th, 0.0))
-    yaw = 0.7
-    q = np.array([[0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]])
-    assert plots._euler_zxy(q)[0] == pytest.approx((0.0, 0.0, yaw))

@@ -62,8 +62,8 @@ def test_all_required_scenarios_are_packaged_and_load():
         s = sc.load_scenario(name)
         assert s.name == name
         assert s.duration > 0
-        w = s.world_params()
-        m = s.mission_config()
+        w = s.world
+        m = s.mission
         assert m.duration == s.duration
         assert m.control_hz == s.rates.control_hz
         assert w.seed == s.seed == m.seed
@@ -72,7 +72,7 @@ def test_all_required_scenarios_are_packaged_and_load():
 
 def test_default_is_the_packaged_paper_fuzzy_scenario(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # works from any folder
-    path = sc.default_scenario_path()
+    path = sc.scenario_path(None)
     assert path.is_file() and path.name == "paper-fuzzy.toml"
     s = sc.load_scenario(None)
     assert s.name == "paper-fuzzy"
@@ -80,8 +80,8 @@ def test_default_is_the_packaged_paper_fuzzy_scenario(tmp_path, monkeypatch):
 
 def test_paper_fuzzy_holds_the_papers_numbers():
     s = sc.load_scenario("paper-fuzzy")
-    w = s.world_params()
-    m = s.mission_config()
+    w = s.world
+    m = s.mission
     assert w.rover.mass == 3.0 and w.drone.mass == 1.0
     assert (w.tether.stiffness, w.tether.damping, w.tether.length) == (20.0, 1.0, 5.0)
     assert tuple(m.path.goal) == (-5.0, 5.0)
@@ -95,11 +95,11 @@ def test_paper_fuzzy_holds_the_papers_numbers():
 
 def test_paper_wind_holds_the_papers_wind_and_gains():
     s = sc.load_scenario("paper-wind")
-    m = s.mission_config()
+    m = s.mission
     assert tuple(m.path.goal) == (-5.0, 3.0)
     assert tuple(m.path.k_g_p) == (1.0, 0.1)
     assert m.controller.kind == "adaptive"
-    (event,) = s.world_params().wind
+    (event,) = s.world.wind
     assert event.kind == "constant"
     assert tuple(event.force)[:2] == (6.0, 1.0)
 
@@ -108,11 +108,11 @@ def test_paper_wind_holds_the_papers_wind_and_gains():
 def test_drone_starts_at_its_equilibrium_on_a_slightly_taut_tether(name):
     """Eq. 4-6: at equilibrium the tether, stretched to carry T_eq, leans at alpha_eq."""
     s = sc.load_scenario(name)
-    w = s.world_params()
-    c = s.mission_config().controller
+    w = s.world
+    c = s.mission.controller
     rover = w.rover_start
     drone = w.drone_start
-    top, below = sc._attachment_heights(w.drone.variant)
+    top, below = sc.attachment_heights(w.drone.variant)
     dx, dy, dz = drone[0] - rover[0], drone[1] - rover[1], drone[2] - below - top
     reach = math.sqrt(dx * dx + dy * dy + dz * dz)
     stretch = reach - w.tether.length
@@ -130,3 +130,11 @@ def test_missing_file_is_an_error(tmp_path):
     with pytest.raises(sc.ScenarioError) as info:
         sc.load_scenario(tmp_path / "absent.toml")
     assert info.value.field == "file"
+
+
+def test_the_top_level_keys_readers_share_are_the_schemas():
+    """The ground client refuses an unknown table by the shared list of top-level keys: it must
+    be exactly the application's schema."""
+    from tetherkite.common.scenario_files import TOP_LEVEL_KEYS
+
+    assert set(sc._File.model_fields) == TOP_LEVEL_KEYS

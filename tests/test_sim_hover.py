@@ -8,8 +8,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from tetherkite.sim.world import World
 from tests._sim_helpers import ALPHA_EQ, T_EQ, G, hold_attitude, tether_span
+from tetherkite.sim.world import World
 
 K_F = 2.2e-4
 

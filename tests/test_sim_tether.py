@@ -9,10 +9,10 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from tests._sim_helpers import move_drone, tether_span
 from tetherkite.sim.params import DRONE_ATTACH_DEPTH, ROVER_ATTACH_HEIGHT
 from tetherkite.sim.tether import LINK_RADIUS, chain_layout
 from tetherkite.sim.world import World
-from tests._sim_helpers import move_drone, tether_span
 
 K, C, L = 20.0, 1.0, 5.0
 #: the default N and the long chains that diverged before the multibody chain (TK_SEGMENTS=a,b)

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from tests._sim_helpers import move_drone
 from tetherkite.sim.params import DrydenWind
 from tetherkite.sim.wind import DrydenFilter, DrydenSource, dryden_low_altitude
 from tetherkite.sim.world import World
-from tests._sim_helpers import move_drone
 
 
 def _wind_force_trace(events, seconds):

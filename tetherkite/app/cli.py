@@ -1,23 +1,70 @@
 """The `tetherkite` command: one sub-command per job, each owned by the module that does it.
 
-Sub-commands are imported lazily so that `tetherkite mission` never loads pybullet and
-`tetherkite explain` starts quickly.
+Each sub-command's module is imported only when that sub-command runs, so `tetherkite mission`
+loads nothing of the simulator (no tetherkite.sim, tetherkite.autopilot or pybullet: a test
+asks the running process) and `tetherkite explain` starts quickly. The imports are plain
+statements, not strings, so import-linter sees every edge.
 """
 
 from __future__ import annotations
 
-import importlib
 import sys
+from collections.abc import Callable
 
-# sub-command -> (module, one-line help); each module exposes main(argv) -> int
-COMMANDS: dict[str, tuple[str, str]] = {
-    "run": ("tetherkite.app.run", "run a scenario: sim + mission in lockstep, write a run folder"),
-    "check": ("tetherkite.app.check", "run many scenarios in parallel and print a pass/fail table"),
-    "sim": ("tetherkite.autopilot.simulator", "the simulator with both vehicles' MAVLink autopilots"),
-    "mission": ("tetherkite.mission.cli", "the ground-side offboard MAVLink client"),
-    "explain": ("tetherkite.mission.explain", "explain the fuzzy controller's decision for given inputs"),
-    "video": ("tetherkite.app.video", "render a recorded run folder to MP4 and WebM, headless"),
-    "proxy": ("tetherkite.app.proxy", "a UDP impairment proxy: loss, delay, jitter, duplication"),
+Main = Callable[[list[str]], int]
+
+
+def _run() -> Main:
+    from tetherkite.app.run import main
+
+    return main
+
+
+def _check() -> Main:
+    from tetherkite.app.check import main
+
+    return main
+
+
+def _sim() -> Main:
+    from tetherkite.app.sim_cli import main
+
+    return main
+
+
+def _mission() -> Main:
+    from tetherkite.mission.cli import main
+
+    return main
+
+
+def _explain() -> Main:
+    from tetherkite.mission.explain import main
+
+    return main
+
+
+def _video() -> Main:
+    from tetherkite.app.video import main
+
+    return main
+
+
+def _proxy() -> Main:
+    from tetherkite.app.proxy import main
+
+    return main
+
+
+# sub-command -> (its main, one-line help); each main(argv) returns the exit code
+COMMANDS: dict[str, tuple[Callable[[], Main], str]] = {
+    "run": (_run, "run a scenario: sim + mission in lockstep, write a run folder"),
+    "check": (_check, "run many scenarios in parallel and print a pass/fail table"),
+    "sim": (_sim, "the simulator with both vehicles' MAVLink autopilots"),
+    "mission": (_mission, "the ground-side offboard MAVLink client"),
+    "explain": (_explain, "explain the fuzzy controller's decision for given inputs"),
+    "video": (_video, "render a recorded run folder to MP4 and WebM, headless"),
+    "proxy": (_proxy, "a UDP impairment proxy: loss, delay, jitter, duplication"),
 }
 
 
@@ -37,8 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     if name not in COMMANDS:
         print(f"tetherkite: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
-    module = importlib.import_module(COMMANDS[name][0])
-    return int(module.main(rest) or 0)
+    return int(COMMANDS[name][0]()(rest) or 0)
 
 
 if __name__ == "__main__":

@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from tetherkite.app.scenario import Scenario, _attachment_heights
+from tetherkite.app.scenario import Scenario, attachment_heights
+from tetherkite.common.px4_modes import OFFBOARD
 
-PX4_MAIN_MODE_OFFBOARD = 6
 ROVER_MOVING_SPEED = 0.05  # m/s: above this the rover still drives (settling not started)
 
 
@@ -89,12 +89,10 @@ def tether_angle(truth: dict[str, np.ndarray]) -> np.ndarray:
 
 def equilibrium_offset(scenario: Scenario) -> tuple[float, float]:
     """(horizontal distance, drone height) at equilibrium: (l + T_eq/K) cos, sin alpha_eq."""
-    tether = scenario.world_params().tether
-    ctrl = scenario.mission_config().controller
+    tether = scenario.world.tether
+    ctrl = scenario.mission.controller
     reach = tether.length + ctrl.T_eq / tether.stiffness
-    top, below = _attachment_heights(
-        str(getattr(scenario.world_params().drone, "variant", "paper"))
-    )
+    top, below = attachment_heights(scenario.world.drone.variant)
     return reach * math.cos(ctrl.alpha_eq), top + reach * math.sin(ctrl.alpha_eq) + below
 
 
@@ -142,7 +140,7 @@ def evaluate(
         return Criterion(name, None, limit, False, f"no samples {settle_note}")
 
     if e.rover_goal_error_max is not None:
-        goal = getattr(scenario.mission_config().path, "goal", None)
+        goal = scenario.mission.path.goal
         err = float(np.hypot(*(truth["rover_pos"][-1, :2] - np.asarray(goal, dtype=float))))
         out.append(
             Criterion(
@@ -233,10 +231,10 @@ def _failsafe(scenario: Scenario, truth: dict[str, np.ndarray]) -> Criterion:
     if "drone_mode" not in truth:
         return Criterion("failsafe_delay", None, lim, False, "truth.npz has no drone_mode")
     t, mode = truth["t"], np.asarray(truth["drone_mode"]).astype(int)
-    before = (t <= stop) & (mode == PX4_MAIN_MODE_OFFBOARD)
+    before = (t <= stop) & (mode == OFFBOARD.main)
     if not before.any():
         return Criterion("failsafe_delay", None, lim, False, "drone was never in OFFBOARD")
-    left = np.nonzero((t > stop) & (mode != PX4_MAIN_MODE_OFFBOARD))[0]
+    left = np.nonzero((t > stop) & (mode != OFFBOARD.main))[0]
     if not left.size:
         return Criterion("failsafe_delay", None, lim, False, "drone stayed in OFFBOARD")
     delay = float(t[left[0]] - stop)

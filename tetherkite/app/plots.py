@@ -30,6 +30,7 @@ import numpy as np  # noqa: E402
 
 from tetherkite.app import criteria  # noqa: E402
 from tetherkite.app.scenario import Scenario  # noqa: E402
+from tetherkite.common import frames  # noqa: E402
 
 DPI = 110
 ACTUAL = dict(color="tab:blue", lw=1.4)
@@ -52,7 +53,7 @@ def _finish(fig: Any, path: Path) -> Path:
 
 def fig5_tension_angle(scenario: Scenario, truth, log, path: Path) -> Path:
     """Fig. 5: alpha and T against time, with the desired alpha^d = alpha_eq and T^d = T_eq."""
-    ctrl = scenario.mission_config().controller
+    ctrl = scenario.mission.controller
     t = truth["t"]
     fig, (ax_a, ax_t) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
     ax_a.plot(t, np.degrees(criteria.tether_angle(truth)), label="actual", **ACTUAL)
@@ -136,7 +137,13 @@ def fig7_positions_attitudes(scenario: Scenario, truth, log, path: Path) -> Path
         if i == 2:
             ax.axhline(h_eq, label="desired (equilibrium)", **DESIRED)
         ax.set_ylabel(f"drone {axis} [m]")
-    actual = _euler_zxy(np.asarray(truth["drone_quat"], dtype=float))
+    # the drone's FLU body and the ENU world are the paper's frames B and W: Eq. 3's angles
+    actual = np.array(
+        [
+            frames.paper_euler_from_rows(frames.quat_xyzw_rows(q))
+            for q in np.asarray(truth["drone_quat"], dtype=float).tolist()
+        ]
+    ).reshape(-1, 3)
     for i, (name, want) in enumerate((("roll", "roll_d"), ("pitch", "pitch_d"), ("yaw", "yaw_d"))):
         ax = axes[i, 2]
         ax.plot(t, np.degrees(actual[:, i]), label="actual", **ACTUAL)
@@ -150,24 +157,6 @@ def fig7_positions_attitudes(scenario: Scenario, truth, log, path: Path) -> Path
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{scenario.name}: positions of both vehicles and attitudes (cf. paper Fig. 7)")
     return _finish(fig, path)
-
-
-def _euler_zxy(quat_xyzw: np.ndarray) -> np.ndarray:
-    """Paper Eq. 3 angles (phi, theta, psi) of a world<-body rotation R = Rz(psi) Rx(phi) Ry(theta).
-
-    With that sequence R[2,1] = sin(phi), R[2,0] = -cos(phi) sin(theta), R[0,1] = -sin(psi)
-    cos(phi); the drone's FLU body and the ENU world are the paper's frames B and W.
-    """
-    x, y, z, w = quat_xyzw.T
-    r01 = 2 * (x * y - z * w)
-    r11 = 1 - 2 * (x * x + z * z)
-    r20 = 2 * (x * z - y * w)
-    r21 = 2 * (y * z + x * w)
-    r22 = 1 - 2 * (x * x + y * y)
-    phi = np.arcsin(np.clip(r21, -1, 1))
-    theta = np.arctan2(-r20, r22)
-    psi = np.arctan2(-r01, r11)
-    return np.stack([phi, theta, psi], axis=1)
 
 
 def fig9_wind_estimate(scenario: Scenario, truth, log, path: Path) -> Path | None:
@@ -193,7 +182,7 @@ def fuzzy_figures(scenario: Scenario, out_dir: Path) -> list[Path]:
     That module belongs to the controller; its functions are called with whatever of
     (controller config, output path) they accept, so this stays loosely coupled.
     """
-    ctrl = scenario.mission_config().controller
+    ctrl = scenario.mission.controller
     if "fuzzy" not in str(getattr(ctrl, "kind", "")):
         return []
     try:

@@ -105,12 +105,12 @@ def _run_settings(run_dir: Path, truth: dict[str, np.ndarray]) -> dict[str, Any]
     from tetherkite.app.scenario import load_scenario
 
     s = load_scenario(file)
-    ctrl = s.mission_config().controller
+    ctrl = s.mission.controller
     return {
         "t_eq": float(ctrl.T_eq),
         "alpha_eq": float(ctrl.alpha_eq),
         "band": s.expect.tension_band,
-        "variant": str(getattr(s.world_params().drone, "variant", "paper")),
+        "variant": s.world.drone.variant,
         "notes": [],
     }
 

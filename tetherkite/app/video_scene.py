@@ -17,24 +17,12 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from tetherkite.common.frames import quat_z_onto
+from tetherkite.common.urdf import DRONE_URDF, ROVER_URDF
+from tetherkite.sim.vehicles import asset_path
+
 TETHER_RADIUS = 0.015  # m: thicker than a real tether so it stays visible at 640x480
 FOV_DEG = 60.0
-
-
-def assets_dir() -> Path:
-    """``sim/assets`` (the simulator's URDFs), found through the installed ``sim`` package."""
-    import tetherkite.sim
-
-    return Path(tetherkite.sim.__file__).resolve().parent / "assets"
-
-
-def _find_urdf(*stems: str) -> Path | None:
-    folder = assets_dir()
-    for stem in stems:
-        matches = sorted(folder.glob(f"{stem}*.urdf")) if folder.is_dir() else []
-        if matches:
-            return matches[0]
-    return None
 
 
 def tension_colour(tension: float, t_ref: float) -> tuple[float, float, float, float]:
@@ -102,16 +90,10 @@ class Scene:
         c = self.client
         p.configureDebugVisualizer(p.COV_ENABLE_SHADOWS, 1, physicsClientId=c)
         self._ground()
-        self.rover = self._body(
-            _find_urdf("rover", "turtlebot"), (0.3, 0.25, 0.12), (0.2, 0.3, 0.8, 1)
+        self.rover = self._body(asset_path(ROVER_URDF), (0.3, 0.25, 0.12), (0.2, 0.3, 0.8, 1))
+        self.drone = self._body(
+            asset_path(DRONE_URDF[drone_variant]), (0.3, 0.3, 0.06), (0.85, 0.2, 0.2, 1)
         )
-        drone_urdf = _find_urdf(
-            drone_variant,
-            "crazyflie" if drone_variant == "crazyflie" else "quadrotor",
-            "quadrotor",
-            "drone",
-        )
-        self.drone = self._body(drone_urdf, (0.3, 0.3, 0.06), (0.85, 0.2, 0.2, 1))
         shape = p.createVisualShape(
             p.GEOM_CAPSULE,
             radius=TETHER_RADIUS,
@@ -155,12 +137,12 @@ class Scene:
                 physicsClientId=c,
             )
 
-    def _body(self, urdf: Path | None, box: tuple[float, float, float], rgba) -> int:
-        if urdf is not None:
-            try:
-                return p.loadURDF(str(urdf), useFixedBase=True, physicsClientId=self.client)
-            except p.error:
-                pass
+    def _body(self, urdf: Path, box: tuple[float, float, float], rgba) -> int:
+        """The vehicle's URDF, or a box of its size and colour if pybullet cannot load it."""
+        try:
+            return p.loadURDF(str(urdf), useFixedBase=True, physicsClientId=self.client)
+        except p.error:
+            pass
         shape = p.createVisualShape(
             p.GEOM_BOX,
             halfExtents=[b / 2 for b in box],
@@ -180,7 +162,9 @@ class Scene:
         p.resetBasePositionAndOrientation(self.drone, drone_pos, drone_quat, physicsClientId=c)
         for i, body in enumerate(self.segments):
             a, b = np.asarray(points[i], float), np.asarray(points[i + 1], float)
-            p.resetBasePositionAndOrientation(body, 0.5 * (a + b), _z_to(b - a), physicsClientId=c)
+            p.resetBasePositionAndOrientation(
+                body, 0.5 * (a + b), _capsule_orientation(b - a), physicsClientId=c
+            )
             tension = float(seg_tension[i]) if i < len(seg_tension) else 0.0
             p.changeVisualShape(
                 body, -1, rgbaColor=tension_colour(tension, t_ref), physicsClientId=c
@@ -205,16 +189,7 @@ class Scene:
             p.disconnect(self.client)
 
 
-def _z_to(v: np.ndarray) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) turning +z onto the direction of v (capsules lie along z)."""
+def _capsule_orientation(v: np.ndarray) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) laying a capsule (its axis is z) along v; upright if v is 0."""
     n = float(np.linalg.norm(v))
-    if n < 1e-9:
-        return (0.0, 0.0, 0.0, 1.0)
-    d = v / n
-    axis = np.cross((0.0, 0.0, 1.0), d)
-    s = float(np.linalg.norm(axis))
-    if s < 1e-9:
-        return (0.0, 0.0, 0.0, 1.0) if d[2] > 0 else (1.0, 0.0, 0.0, 0.0)
-    angle = math.atan2(s, float(d[2]))
-    axis = axis / s * math.sin(angle / 2)
-    return (float(axis[0]), float(axis[1]), float(axis[2]), math.cos(angle / 2))
+    return (0.0, 0.0, 0.0, 1.0) if n < 1e-9 else quat_z_onto(v / n)

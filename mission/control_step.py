@@ -1,0 +1,140 @@
+"""One control tick of the force loop, as plain code: telemetry in, setpoints and explanation out.
+
+No sockets, no files, no clocks: ``ControlStep.step`` takes what the vehicles last reported (in
+MAVLink's frames: NED positions, FRD attitude) and returns the drone's attitude target and thrust,
+the rover's reference velocity (Eq. 20) and the controller's decision with its explanation. The
+Kalman-filtered tether force (``ForceEstimator``) is fed the load-cell samples as they arrive.
+
+The force loop runs from the first tick its inputs are all there, not only once the rover's path
+has started: a drone whose OFFBOARD is accepted before the rover's must already get the
+tether-holding attitude and thrust, not a level hover that lets it sink.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tetherkite.common import frames
+from tetherkite.mission.config import MissionConfig
+from tetherkite.mission.controllers import AttitudeCommand, ControlInputs, make_controller
+from tetherkite.mission.force_estimator import ForceEstimator
+from tetherkite.mission.path import PathPoint, desired, reference_velocity
+from tetherkite.mission.telemetry import LoadCellSample, VehicleState
+
+
+def world_vector(v_ned: np.ndarray) -> np.ndarray:
+    """NED telemetry vector in the paper's frame W; NaN until the vehicle has reported it."""
+    v = np.asarray(v_ned, dtype=float)
+    return frames.ned_to_enu(v) if np.all(np.isfinite(v)) else np.full(3, np.nan)
+
+
+def paper_attitude(st: VehicleState) -> tuple[float, float, float]:
+    """The vehicle's (φ, θ, ψ) of Eq. 3 from its MAVLink roll, pitch, yaw; NaN until reported."""
+    if not all(math.isfinite(a) for a in (st.roll, st.pitch, st.yaw)):
+        return (math.nan, math.nan, math.nan)
+    return frames.attitude_paper_from_mavlink(st.roll, st.pitch, st.yaw)
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """What one tick decided: the setpoints to send and everything the run log records."""
+
+    inputs: ControlInputs
+    cmd: AttitudeCommand | None  # None: the force loop is not running yet
+    attitude: tuple[float, float, float]  # (φ, θ, ψ) target, rad
+    yaw_rate: float | None  # rad/s about Z_W, or None (yaw angle commanded)
+    thrust: float  # 0..1 of the drone's maximum collective
+    point: PathPoint | None  # the rover's path point, once the path runs
+    ref_vel: np.ndarray  # rover reference velocity in the plane, W, m/s
+    rover_yaw: float
+
+
+class ControlStep:
+    """The controller of the paper (fuzzy, adaptive or both), the force estimate and the path."""
+
+    def __init__(self, cfg: MissionConfig):
+        self.cfg = cfg
+        self.controller = make_controller(cfg.controller, cfg.drone_mass, cfg.gravity)
+        self.estimator = ForceEstimator(cfg.controller.estimator)
+        self._last_ref_vel = np.zeros(2)
+        self._last_cmd: AttitudeCommand | None = None
+
+    def absorb(self, samples: list[LoadCellSample]) -> None:
+        """Feed the rover's load-cell samples (force on the rover, NED) to the Kalman filter."""
+        for sample in samples:
+            self.estimator.update(sample.t, world_vector(sample.force_ned))
+
+    def step(
+        self,
+        t: float,
+        drone: VehicleState,
+        rover: VehicleState,
+        started: bool,
+        path_t: float | None,
+        fresh: bool,
+    ) -> StepOutput:
+        """One tick at vehicle time ``t``.
+
+        ``started``: the vehicles have been asked for control (past the first tick); ``path_t``:
+        seconds since the rover's path started, or None before; ``fresh``: telemetry is recent
+        (when it is not, the last command is held rather than guessed)."""
+        cfg = self.cfg
+        dt = 1.0 / cfg.control_hz
+        force, force_rate = self.estimator.estimate(t)
+        drone_pos, drone_vel = world_vector(drone.pos_ned), world_vector(drone.vel_ned)
+        rover_pos, rover_vel = world_vector(rover.pos_ned), world_vector(rover.vel_ned)
+        roll, pitch, yaw = paper_attitude(drone)
+        rover_yaw = paper_attitude(rover)[2]
+
+        if path_t is not None and np.all(np.isfinite(rover_pos)):
+            point = desired(cfg.path, path_t - cfg.path.start_delay)
+            ref_vel = reference_velocity(cfg.path, point, rover_pos)
+        else:
+            point, ref_vel = None, np.zeros(2)
+        ref_acc = (ref_vel - self._last_ref_vel) / dt
+        self._last_ref_vel = ref_vel
+
+        inputs = ControlInputs(
+            t=t,
+            force=force,
+            force_rate=force_rate,
+            drone_pos=drone_pos,
+            drone_vel=drone_vel,
+            drone_yaw=yaw,
+            rover_pos=rover_pos,
+            rover_vel=rover_vel,
+            rover_ref_vel=np.array([ref_vel[0], ref_vel[1], 0.0]),
+            rover_ref_acc=np.array([ref_acc[0], ref_acc[1], 0.0]),
+            drone_attitude=np.array([roll, pitch, yaw]) if math.isfinite(yaw) else None,
+        )
+        # PX4's thrust setpoint is linear in the collective: F = thrust * F_max, and the vehicle
+        # reports MPC_THR_HOVER = m g / F_max.
+        hover = drone.params.get("MPC_THR_HOVER", math.nan)
+        max_thrust = cfg.drone_mass * cfg.gravity / hover if hover > 0 else math.nan
+        ready = (
+            started
+            and self.estimator.ready
+            and math.isfinite(max_thrust)
+            and np.all(np.isfinite(drone_pos))
+            and np.all(np.isfinite(drone_vel))
+            and math.isfinite(yaw)
+            and fresh
+        )
+        cmd = self.controller.step(inputs, dt) if ready else None
+        if cmd is None and self._last_cmd is not None and not fresh:
+            cmd = self._last_cmd  # blind for a moment: keep the last command, do not guess
+        self._last_cmd = cmd
+        if cmd is None:
+            # Before OFFBOARD the setpoint is only streamed (the drone is in LOITER): level, its
+            # own heading, hover thrust.
+            att = (0.0, 0.0, yaw if math.isfinite(yaw) else 0.0)
+            yaw_rate = None
+            thrust = hover if math.isfinite(hover) else 0.5
+        else:
+            att = (cmd.roll, cmd.pitch, cmd.yaw if cmd.yaw is not None else yaw)
+            yaw_rate = cmd.yaw_rate
+            thrust = min(1.0, max(0.0, cmd.thrust_force / max_thrust))
+        return StepOutput(inputs, cmd, att, yaw_rate, thrust, point, ref_vel, rover_yaw)

@@ -1,0 +1,106 @@
+"""`tetherkite sim`: the simulator process (physics and both vehicles' firmware) from a scenario.
+
+    tetherkite sim [SCENARIO] [--lockstep] [--drone-ports 14540,14550] [--rover-ports ...]
+                   [--bind ADDR] [--truth-out FILE] [--duration S] [--signing-key HEX]
+
+The scenario is composed here, in the application layer (tetherkite.app.scenario), and handed to
+tetherkite.autopilot.simulator.Simulator as the typed models each layer owns.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from tetherkite.app.scenario import ScenarioError, load_scenario, scenario_path
+from tetherkite.autopilot.simulator import Simulator
+from tetherkite.common.signing import parse_signing_key
+
+
+def _ports(text: str, what: str) -> tuple[int, int]:
+    try:
+        a, b = (int(x) for x in text.split(","))
+    except ValueError:
+        raise SystemExit(f"{what}: expected two ports 'OFFBOARD,GCS', got {text!r}") from None
+    if not 0 < a < 65536:
+        raise SystemExit(f"{what}: expected the OFFBOARD port in 1..65535, got {a}")
+    if not 0 <= b < 65536:
+        raise SystemExit(f"{what}: expected the GCS port in 1..65535, or 0 for none, got {b}")
+    return a, b
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="tetherkite sim", description=__doc__.split("\n")[0].strip("`")
+    )
+    p.add_argument("scenario", nargs="?", help="packaged scenario name or TOML file")
+    p.add_argument("--lockstep", action="store_true", help="step only when setpoints arrive")
+    p.add_argument(
+        "--drone-ports", default="14540,14550", help="OFFBOARD,GCS destination ports (GCS 0: none)"
+    )
+    p.add_argument(
+        "--rover-ports", default="14541,14551", help="OFFBOARD,GCS destination ports (GCS 0: none)"
+    )
+    p.add_argument("--bind", default="127.0.0.1", help="local address (loopback by default)")
+    p.add_argument("--truth-out", help="write truth.npz here at the end")
+    p.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
+    p.add_argument("--progress", action="store_true", help="print progress t=.. rtf=.. lines")
+    p.add_argument("--signing-key", help="MAVLink 2 signing key, 64 hex digits")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        path = scenario_path(args.scenario)
+        scenario = load_scenario(path)
+    except ScenarioError as err:
+        print(f"tetherkite sim: {err}", file=sys.stderr)
+        return 2
+    try:
+        key = parse_signing_key(args.signing_key)
+    except ValueError as err:
+        print(f"tetherkite sim: {err}", file=sys.stderr)
+        return 2
+    duration = scenario.duration if args.duration is None else args.duration
+    if not duration > 0:
+        print(f"tetherkite sim: duration: expected > 0 s, got {duration}", file=sys.stderr)
+        return 2
+    sim = Simulator(
+        scenario.world,
+        scenario.autopilot,
+        control_hz=scenario.rates.control_hz,
+        lockstep=args.lockstep,
+        drone_ports=_ports(args.drone_ports, "--drone-ports"),
+        rover_ports=_ports(args.rover_ports, "--rover-ports"),
+        bind=args.bind,
+        signing_key=key,
+    )
+    stop = threading.Event()
+
+    def _stop(signum, _frame):
+        stop.set()
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    clock = "lockstep" if args.lockstep else "real time"
+    for kind, links in sim.listening().items():
+        for host, port, dest in links:
+            print(f"{kind}: udp {host}:{port} -> 127.0.0.1:{dest}", flush=True)
+    print(f"sim: {Path(str(path)).stem}, {clock}, {duration:g} s", flush=True)
+    try:
+        sim.run(duration, stop, progress=args.progress)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if args.truth_out and sim.truth is not None:
+            sim.truth.save(args.truth_out)
+        print(
+            f"sim: stopped at t={sim.t:.3f} s, lockstep timeouts {sim.lockstep_timeouts}, "
+            f"invalid setpoints {sum(m.invalid_setpoints for m in sim.mavlink)}",
+            flush=True,
+        )
+        sim.close()
+    return 0
