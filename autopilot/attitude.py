@@ -3,14 +3,12 @@
 Angles are the paper's (phi, theta, psi) in W/FLU (Eq. 3, Z-X-Y); under the paper's small-angle
 assumption the angle rates are the body rates (p, q, r) in FLU, which is what we feed back, as
 the paper does (text after Eq. 10). The output is a rotor-speed deviation per axis [rad/s],
-turned into rotor speeds by :mod:`autopilot.mixer`.
+turned into rotor speeds by :mod:`tetherkite.autopilot.mixer`.
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
-
-import numpy as np
 
 from tetherkite.common.frames import wrap_pi
 
@@ -51,18 +49,3 @@ def pd_axes(
         kp1 * (target.theta - theta) + kd1 * (target.theta_rate - q),
         kp2 * wrap_pi(target.psi - psi) + kd2 * (target.psi_rate - r),
     )
-
-
-def pd_rotor_deviation(
-    target: AttitudeTarget,
-    eta: tuple[float, float, float],
-    eta_rate: np.ndarray,
-    k_p: tuple[float, float, float],
-    k_d: tuple[float, float, float],
-) -> np.ndarray:
-    """[d_omega_phi, d_omega_theta, d_omega_psi] of Eq. 30-32 (:func:`pd_axes`) as an array."""
-    rate = [float(c) for c in eta_rate]
-    k_p = [float(c) for c in k_p]
-    k_d = [float(c) for c in k_d]
-    eta = [float(c) for c in eta]
-    return np.array(pd_axes(target, eta, rate, k_p, k_d))

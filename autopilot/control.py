@@ -15,6 +15,7 @@ mavlink_log, and the edge sends those as STATUSTEXT after the physics step.
 
 from __future__ import annotations
 
+import math
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -22,6 +23,7 @@ import numpy as np
 
 from tetherkite.autopilot.commander import Commander, Result
 from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.common import frames
 from tetherkite.common.px4_modes import Mode
 
 
@@ -44,8 +46,10 @@ class VehicleControl:
     """Parameters, commander and the notice queue of one vehicle (``kind`` "drone" or "rover").
 
     Typed state for the edge: ``params`` (AutopilotParams in force), ``commander`` (armed, mode,
-    failsafe), ``home_ned`` (the start position, LOCAL_NED, m), ``notices`` (drained by the edge;
-    the list object itself is kept for the vehicle's life, so the edge may hold it).
+    failsafe), ``home_ned`` (LOCAL_NED, m: the start position, then where the vehicle was when
+    it last armed, as PX4's Commander::arm sets home, HomePosition::setHomePosition) and
+    ``home_yaw`` (NED heading there, rad; NaN until an arming captured it), ``notices`` (drained
+    by the edge; the list object itself is kept for the vehicle's life, so the edge may hold it).
     """
 
     kind = "vehicle"
@@ -54,6 +58,7 @@ class VehicleControl:
         self.params = params
         self.commander = Commander(params, self.kind)
         self.home_ned = np.zeros(3)
+        self.home_yaw = math.nan
         self.notices: list[Notice] = []
 
     def set_params(self, params: AutopilotParams) -> None:
@@ -70,8 +75,18 @@ class VehicleControl:
         was = self.commander.armed
         result, text = self.commander.request_arm(now, arm, force=force, preflight=self.preflight())
         if self.commander.armed != was:
+            if self.commander.armed:
+                self._set_home()
             self._on_arm_change(self.commander.armed)
         return result, text
+
+    def _set_home(self) -> None:
+        """Home = the vehicle's position and heading now (its last state, ``state``)."""
+        s = getattr(self, "state", None)
+        if s is not None:
+            self.home_ned = frames.enu_to_ned(getattr(s, f"{self.kind}_pos"))
+            rows = frames.quat_xyzw_rows(getattr(s, f"{self.kind}_quat").tolist())
+            self.home_yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rows))[2]
 
     def request_mode(self, now: float, mode: Mode) -> tuple[Result, str]:
         """Switch to a (main, sub) PX4 mode, as the commander allows."""

@@ -4,6 +4,10 @@ The link owns a socket bound to an ephemeral port on ``bind`` (loopback unless a
 its destination port, and once somebody writes to the socket answers that address instead.
 Parsing is the endpoint's: garbage becomes counted bad data, never an exception.
 
+Each link is one PX4 ``Mavlink`` instance: it has a ``mode`` ("onboard" for the offboard-API
+port, "normal" for a ground station, :mod:`autopilot.streams`) and its own ``streams``, so a
+SET_MESSAGE_INTERVAL arriving on one link changes that link's rates only.
+
 Signing (MAVLink 2, optional): with a 32-byte key the link signs what it sends, and unsigned or
 wrongly signed messages that act on the vehicle (COMMAND_LONG, COMMAND_INT, SET_*, PARAM_SET)
 are rejected and counted; other unsigned traffic (heartbeats, requests for data) passes, as
@@ -17,6 +21,7 @@ import struct
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from tetherkite.autopilot.streams import ONBOARD, PX4_STREAM_HZ, StreamScheduler
 from tetherkite.common.endpoint import MavlinkEndpoint
 
 # Messages that change the vehicle: with a key they must carry a good signature.
@@ -37,7 +42,10 @@ SIGNED_ONLY = frozenset(
 
 
 class UdpLink(MavlinkEndpoint):
-    """The vehicle's end of one link: speaks first to ``dest_port``, then follows the answer."""
+    """The vehicle's end of one link: speaks first to ``dest_port``, then follows the answer.
+
+    ``mode`` is its PX4 link mode; ``streams`` its stream rates (none until the vehicle sets
+    them from the streams it builds)."""
 
     def __init__(
         self,
@@ -48,9 +56,14 @@ class UdpLink(MavlinkEndpoint):
         dest_host: str = "127.0.0.1",
         signing_key: bytes | None = None,
         link_id: int = 0,
+        mode: str = ONBOARD,
     ):
         if not 0 < int(dest_port) < 65536:
             raise ValueError(f"port: expected 1..65535, got {dest_port}")
+        if mode not in PX4_STREAM_HZ:
+            raise ValueError(f"mode: expected one of {sorted(PX4_STREAM_HZ)}, got {mode!r}")
+        self.mode = mode
+        self.streams = StreamScheduler({})
         self.dest = (dest_host, int(dest_port))
         self.peer: tuple[str, int] | None = None
         super().__init__(

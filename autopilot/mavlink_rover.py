@@ -2,7 +2,8 @@
 
 It takes SET_POSITION_TARGET_LOCAL_NED (position and/or velocity, NED, ArduPilot-style masks,
 checked by :func:`autopilot.setpoints.parse_position_target`) and streams ATTITUDE,
-LOCAL_POSITION_NED, SYS_STATUS, the shared messages of :mod:`autopilot.vehicle`, and the raw
+LOCAL_POSITION_NED, SYS_STATUS (with GPS and PREARM_CHECK as the drone's), the shared messages of
+:mod:`autopilot.vehicle` (GLOBAL_POSITION_INT, HOME_POSITION, ...), and the raw
 load-cell samples as DEBUG_VECT "TETHER" (time_usec = the sample's sim time, the force the tether
 exerts on the rover, newtons, NED) at the sensor's own sample times.
 """
@@ -17,12 +18,13 @@ from tetherkite.autopilot.setpoints import parse_position_target
 from tetherkite.autopilot.vehicle import MavlinkVehicle
 from tetherkite.common import frames
 
-SENSORS_PRESENT = (
+STATE_FED = (
     mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
     | mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 )
+GPS = mavlink2.MAV_SYS_STATUS_SENSOR_GPS
+SENSORS_PRESENT = STATE_FED | GPS | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 
 
 def tether_message(sample):
@@ -38,14 +40,15 @@ class RoverMavlink(MavlinkVehicle):
 
     control: RoverControl
     mav_type = mavlink2.MAV_TYPE_GROUND_ROVER
-    stream_defaults_hz = {
-        "HEARTBEAT": 1.0,
-        "ATTITUDE": 50.0,
-        "LOCAL_POSITION_NED": 50.0,
-        "SYS_STATUS": 1.0,
-        "SYSTEM_TIME": 1.0,
-        "HOME_POSITION": 0.5,
-    }
+    streamed = (
+        "HEARTBEAT",
+        "ATTITUDE",
+        "LOCAL_POSITION_NED",
+        "SYS_STATUS",
+        "SYSTEM_TIME",
+        "HOME_POSITION",
+        "GLOBAL_POSITION_INT",
+    )
 
     def __init__(self, control: RoverControl, ports=(14541, 14551), sysid: int = 2, **kw):
         super().__init__(control, sysid, tuple(ports), **kw)
@@ -88,8 +91,24 @@ class RoverMavlink(MavlinkVehicle):
         v = frames.enu_to_ned_floats(s.rover_vel.tolist())
         return mavlink2.MAVLink_local_position_ned_message(self.time_boot_ms, *p, *v)
 
+    def _pose_ned(self):
+        s = self.control.state
+        if s is None:
+            return None
+        p = frames.enu_to_ned_floats(s.rover_pos.tolist())
+        v = frames.enu_to_ned_floats(s.rover_vel.tolist())
+        rot = frames.quat_xyzw_rows(s.rover_quat.tolist())
+        yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))[2]
+        return p, v, yaw
+
     def _msg_SYS_STATUS(self):
-        enabled = SENSORS_PRESENT if self.control.commander.armed else 0
+        health = mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        if self.control.state is not None:
+            health |= STATE_FED
+            if self.gps_fix():
+                health |= GPS
+            if self.ready_to_arm()[0]:
+                health |= mavlink2.MAV_SYS_STATUS_PREARM_CHECK
         return mavlink2.MAVLink_sys_status_message(
-            SENSORS_PRESENT, enabled, SENSORS_PRESENT, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0
+            SENSORS_PRESENT, SENSORS_PRESENT, health, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0
         )

@@ -18,17 +18,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-MIXER = np.array(
-    [
-        [0.0, -1.0, 1.0],
-        [1.0, 0.0, -1.0],
-        [0.0, 1.0, 1.0],
-        [-1.0, 0.0, -1.0],
-    ]
-)
-
 
 def hover_speed(collective: float, k_f: float) -> float:
     """omega^h = sqrt(F / (4 k_f)) (Eq. 8) for a collective thrust F [N] >= 0."""
@@ -45,9 +34,9 @@ def max_thrust(k_f: float, max_rotor_speed: float) -> float:
 def mix_rotors(
     omega_h: float, d_phi: float, d_theta: float, d_psi: float, max_rotor_speed: float
 ) -> tuple[float, float, float, float]:
-    """Rotor speeds 1..4 [rad/s] = omega_h + MIXER @ deviation, clipped to [0, w_max], in plain
-    floats (the firmware runs it at the physics rate; MIXER's entries are 0 and +-1, so the
-    sums below are the matrix product exactly)."""
+    """Rotor speeds 1..4 [rad/s] = omega_h + the matrix above times the deviation, clipped to
+    [0, w_max], in plain floats (the firmware runs it at the physics rate; the matrix's entries
+    are 0 and +-1, so the sums below are its product exactly)."""
     top = max_rotor_speed
     w1 = omega_h + (d_psi - d_theta)
     w2 = omega_h + (d_phi - d_psi)
@@ -59,9 +48,3 @@ def mix_rotors(
         0.0 if w3 < 0.0 else top if w3 > top else w3,
         0.0 if w4 < 0.0 else top if w4 > top else w4,
     )
-
-
-def mix(omega_h: float, deviation: np.ndarray, max_rotor_speed: float) -> np.ndarray:
-    """Rotor speeds 1..4 [rad/s] = omega_h + MIXER @ deviation, clipped to [0, w_max]."""
-    d_phi, d_theta, d_psi = (float(c) for c in deviation)
-    return np.array(mix_rotors(float(omega_h), d_phi, d_theta, d_psi, float(max_rotor_speed)))

@@ -33,7 +33,31 @@ class AutopilotParams(BaseModel):
       tethered drone already flying when the ground client connects (a scenario starts it in the
       air on its tether, and the scenario loader makes this the default there); ``False`` (the
       default here) starts it disarmed in STABILIZED, as PX4 boots. Disarmed in the air it would
-      fall for as long as a real-time client takes to connect.
+      fall for as long as a real-time client takes to connect. A ground start boots disarmed,
+      landed, in AUTO.LOITER, as PX4's commander does (``UserModeIntention``: the intended nav
+      state starts as NAVIGATION_STATE_AUTO_LOITER).
+    - ``MPC_*``: PX4's multicopter position controller (``autopilot.position_control``), its
+      names, units and defaults (``mc_pos_control/*_params.yaml``), except that the tilt limit
+      is ``max_tilt`` above (MPC_TILTMAX_AIR, in radians here) and the hover thrust the airframe's
+      own (MPC_THR_HOVER, read-only). ``MPC_TKO_SPEED``, ``MPC_TKO_RAMP_T``: the takeoff climb.
+    - ``MIS_TAKEOFF_ALT``: takeoff height above the current altitude when NAV_TAKEOFF's param 7
+      is NaN (PX4 ``takeoff.cpp``).
+    - ``RTL_RETURN_ALT``: return altitude above home, 3 m, not PX4's 60 m: a 5 m tether anchored
+      on a rover beside home cannot reach 60 m, and 3 m above home keeps the drone within about
+      3.2 m of the anchor, inside the tether's reach with margin, and above MIS_TAKEOFF_ALT so a
+      return from the takeoff height climbs a little first, as PX4's would. Near home PX4's cone
+      (``rtl.cpp`` computeReturnAltitude, RTL_MIN_DIST, RTL_CONE_ANG, NAV_ACC_RAD) limits it
+      anyway. ``RTL_DESCEND_ALT`` (2 m, PX4 30 m) likewise; ``RTL_LAND_DELAY`` PX4's.
+    - ``NAV_ACC_RAD``: horizontal acceptance radius of a reposition and of RTL's legs, 0.5 m
+      (PX4's 10 m is a fixed-wing-sized radius: on a 5 m tether every point would be "reached"
+      at once); ``NAV_MC_ALT_RAD`` the vertical one, PX4's 0.8 m.
+    - ``COM_DISARM_LAND``: seconds landed after a takeoff before the auto-disarm (<= 0: never);
+      ``COM_DISARM_PRFLT`` the same for an armed vehicle that never took off (PX4
+      ``Commander.cpp`` handleAutoDisarm). ``LNDMC_*``: the multicopter land detector
+      (``autopilot.land_detector``).
+    - ``SIM_GPS_USED``: satellites the simulated GPS receiver uses (PX4 SITL's parameter, 10);
+      below 4 there is no fix, so no global position (GPS_RAW_INT fix 0, SYS_STATUS GPS
+      unhealthy, no GLOBAL_POSITION_INT), as PX4 SITL's sensor_gps_sim.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -45,8 +69,6 @@ class AutopilotParams(BaseModel):
     land_speed: float = Field(0.5, gt=0.0, le=3.0)
     vz_kp: float = Field(4.0, ge=0.0)
     vz_ki: float = Field(2.0, ge=0.0)
-    offboard_min_rate_hz: float = Field(2.0, gt=0.0)
-    offboard_min_time: float = Field(1.0, ge=0.0)
     max_tilt: float = Field(0.6, gt=0.0, le=1.5)
     rover_law: Literal["tracker", "paper"] = "tracker"
     k_g_p: Vec2 = (0.4, 0.4)
@@ -57,6 +79,42 @@ class AutopilotParams(BaseModel):
     rover_accept_radius: float = Field(0.05, ge=0.0)
     lockstep_timeout: float = Field(2.0, gt=0.0)
     start_airborne: bool = False
+    # PX4's multicopter position control (mc_pos_control), PX4's names, units and defaults
+    MPC_XY_P: float = Field(0.95, ge=0.0, le=2.0)
+    MPC_Z_P: float = Field(1.0, ge=0.0, le=1.5)
+    MPC_XY_VEL_P_ACC: float = Field(1.8, gt=0.0, le=15.0)
+    MPC_XY_VEL_I_ACC: float = Field(0.4, ge=0.0, le=60.0)
+    MPC_XY_VEL_D_ACC: float = Field(0.2, ge=0.0, le=2.0)
+    MPC_Z_VEL_P_ACC: float = Field(4.0, ge=2.0, le=15.0)
+    MPC_Z_VEL_I_ACC: float = Field(2.0, ge=0.2, le=3.0)
+    MPC_Z_VEL_D_ACC: float = Field(0.0, ge=0.0, le=2.0)
+    MPC_XY_VEL_MAX: float = Field(12.0, ge=0.0, le=20.0)
+    MPC_XY_CRUISE: float = Field(5.0, ge=0.0, le=20.0)
+    MPC_Z_VEL_MAX_UP: float = Field(3.0, ge=0.5, le=8.0)
+    MPC_Z_VEL_MAX_DN: float = Field(1.5, ge=0.5, le=4.0)
+    MPC_ACC_HOR: float = Field(3.0, ge=2.0, le=15.0)
+    MPC_THR_MIN: float = Field(0.12, ge=0.05, le=1.0)
+    MPC_THR_MAX: float = Field(1.0, ge=0.0, le=1.0)
+    MPC_TKO_SPEED: float = Field(1.5, ge=1.0, le=5.0)
+    MPC_TKO_RAMP_T: float = Field(3.0, ge=0.1, le=1.0e3)
+    # navigator (mission_params.yaml, rtl_params.yaml, navigator_params.yaml)
+    MIS_TAKEOFF_ALT: float = Field(2.5, ge=0.0)
+    RTL_RETURN_ALT: float = Field(3.0, ge=0.0, le=150.0)
+    RTL_DESCEND_ALT: float = Field(2.0, ge=0.0, le=100.0)
+    RTL_LAND_DELAY: float = Field(0.0, ge=-1.0, le=300.0)
+    RTL_MIN_DIST: float = Field(10.0, ge=0.5, le=100.0)
+    RTL_CONE_ANG: float = Field(45.0, ge=0.0, le=90.0)
+    NAV_ACC_RAD: float = Field(0.5, ge=0.05, le=200.0)
+    NAV_MC_ALT_RAD: float = Field(0.8, ge=0.05, le=200.0)
+    # commander and land detector (commander_params.yaml, land_detector_params_mc.c)
+    COM_DISARM_LAND: float = Field(2.0, le=20.0)
+    COM_DISARM_PRFLT: float = Field(10.0, le=20.0)
+    LNDMC_TRIG_TIME: float = Field(1.0, ge=0.1, le=10.0)
+    LNDMC_Z_VEL_MAX: float = Field(0.25, gt=0.0)
+    LNDMC_XY_VEL_MAX: float = Field(1.5, gt=0.0)
+    LNDMC_ROT_MAX: float = Field(20.0, gt=0.0)
+    # PX4 SITL's simulated GPS receiver (sensor_gps_sim): satellites used, a 3-D fix from 4
+    SIM_GPS_USED: int = Field(10, ge=0, le=50)
 
     @field_validator("k_eta_p", "k_eta_d", "k_g_p", "k_g_d")
     @classmethod

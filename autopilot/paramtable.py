@@ -1,9 +1,11 @@
 """The MAVLink parameter protocol's table: PX4-style names onto AutopilotParams fields.
 
-Every value travels as MAV_PARAM_TYPE_REAL32 (plain float, which MAVProxy and pymavlink read
-without PX4's byte-wise integer encoding). A PARAM_SET that fails AutopilotParams' validation or
-touches a read-only entry leaves the value unchanged; the reply carries the value in force, as
-PX4 answers, and the reason goes to STATUSTEXT.
+Each entry has PX4's type for that name (``param_type``: MAV_PARAM_TYPE_REAL32 unless PX4
+declares the parameter ``int32``, as COM_OBL_RC_ACT); the edge encodes INT32 values byte-wise
+(:mod:`autopilot.param_encoding`) and refuses a PARAM_SET of the other type, as PX4 does. An
+INT32 entry's value is an int, a REAL32 entry's a float. A PARAM_SET that fails
+AutopilotParams' validation or touches a read-only entry leaves the value unchanged; the reply
+carries the value in force, as PX4 answers, and the reason goes to STATUSTEXT.
 """
 
 from __future__ import annotations
@@ -14,19 +16,26 @@ from dataclasses import dataclass
 
 from pydantic import ValidationError
 
+from tetherkite.autopilot.param_encoding import INT32, REAL32
 from tetherkite.autopilot.params import AutopilotParams
 
 
 @dataclass(frozen=True)
 class ParamEntry:
     """One parameter: ``field`` (and ``index`` for vector fields) of AutopilotParams, or a
-    read-only value computed by ``getter``. ``encode``/``decode`` map enums to numbers."""
+    read-only value computed by ``getter``. ``encode``/``decode`` map enums to numbers.
+    ``param_type``: MAV_PARAM_TYPE_REAL32 (the default) or MAV_PARAM_TYPE_INT32, as PX4
+    declares the parameter (its ``*_params.yaml`` / ``*_params.c``). ``scale``: the parameter's
+    value is the field's times ``scale``, where PX4's unit differs from the field's (degrees on
+    the wire for a field in radians)."""
 
     name: str
     field: str | None = None
     index: int | None = None
     getter: Callable[[], float] | None = None
     encode: dict | None = None
+    param_type: int = REAL32
+    scale: float = 1.0
 
 
 FAILSAFE_CODES = {"descend": 4, "hold": 5, "disarm": 7}  # PX4 COM_OBL_RC_ACT: land, hold, ...
@@ -48,16 +57,17 @@ class ParamTable:
     def __len__(self) -> int:
         return len(self.entries)
 
-    def value(self, i: int) -> float:
+    def value(self, i: int) -> int | float:
         e = self.entries[i]
         if e.getter is not None:
-            return float(e.getter())
-        v = getattr(self._get(), e.field)
-        if e.index is not None:
-            v = v[e.index]
-        if e.encode is not None:
-            v = e.encode[v]
-        return float(v)
+            v = e.getter()
+        else:
+            v = getattr(self._get(), e.field)
+            if e.index is not None:
+                v = v[e.index]
+            if e.encode is not None:
+                v = e.encode[v]
+        return int(v) if e.param_type == INT32 else float(v) * e.scale
 
     def set(self, name: str, value: float) -> tuple[int, str]:
         """Set by name; returns (index, error text or "")."""
@@ -74,8 +84,12 @@ class ParamTable:
             if int(value) != value or int(value) not in decode:
                 return i, f"Param {name}: expected one of {sorted(decode)}, got {value:g}"
             new = decode[int(value)]
+        elif e.param_type == INT32:
+            if int(value) != value:
+                return i, f"Param {name}: expected an integer, got {value:g}"
+            new = int(value)
         else:
-            new = float(value)
+            new = float(value) / e.scale
         cur = self._get()
         data = cur.model_dump()
         if e.index is not None:
@@ -99,22 +113,61 @@ def drone_entries(hover_thrust: Callable[[], float], max_thrust: Callable[[], fl
     entries += [ParamEntry(f"ATT_KD_{a}", "k_eta_d", i) for i, a in enumerate(axes)]
     entries += [
         ParamEntry("COM_OF_LOSS_T", "COM_OF_LOSS_T"),
-        ParamEntry("COM_OBL_RC_ACT", "failsafe", encode=FAILSAFE_CODES),
+        ParamEntry("COM_OBL_RC_ACT", "failsafe", encode=FAILSAFE_CODES, param_type=INT32),
         ParamEntry("MPC_LAND_SPEED", "land_speed"),
         ParamEntry("MPC_Z_VEL_P", "vz_kp"),
         ParamEntry("MPC_Z_VEL_I", "vz_ki"),
-        ParamEntry("MPC_TILTMAX_AIR", "max_tilt"),
+        ParamEntry("MPC_TILTMAX_AIR", "max_tilt", scale=180.0 / math.pi),  # PX4: degrees
         ParamEntry("MPC_THR_HOVER", getter=hover_thrust),
         ParamEntry("TK_MAX_THRUST", getter=max_thrust),
     ]
+    # PX4 float parameters that are AutopilotParams fields of the same name (position control,
+    # takeoff, return, land detector, auto-disarm), appended so earlier indices stay
+    entries += [ParamEntry(name, name) for name in PX4_FLOAT_FIELDS]
+    entries.append(ParamEntry("SIM_GPS_USED", "SIM_GPS_USED", param_type=INT32))
     return entries
+
+
+PX4_FLOAT_FIELDS = (
+    "MPC_XY_P",
+    "MPC_Z_P",
+    "MPC_XY_VEL_P_ACC",
+    "MPC_XY_VEL_I_ACC",
+    "MPC_XY_VEL_D_ACC",
+    "MPC_Z_VEL_P_ACC",
+    "MPC_Z_VEL_I_ACC",
+    "MPC_Z_VEL_D_ACC",
+    "MPC_XY_VEL_MAX",
+    "MPC_XY_CRUISE",
+    "MPC_Z_VEL_MAX_UP",
+    "MPC_Z_VEL_MAX_DN",
+    "MPC_ACC_HOR",
+    "MPC_THR_MIN",
+    "MPC_THR_MAX",
+    "MPC_TKO_SPEED",
+    "MPC_TKO_RAMP_T",
+    "MIS_TAKEOFF_ALT",
+    "RTL_RETURN_ALT",
+    "RTL_DESCEND_ALT",
+    "RTL_LAND_DELAY",
+    "RTL_MIN_DIST",
+    "RTL_CONE_ANG",
+    "NAV_ACC_RAD",
+    "NAV_MC_ALT_RAD",
+    "COM_DISARM_LAND",
+    "COM_DISARM_PRFLT",
+    "LNDMC_TRIG_TIME",
+    "LNDMC_Z_VEL_MAX",
+    "LNDMC_XY_VEL_MAX",
+    "LNDMC_ROT_MAX",
+)
 
 
 def rover_entries():
     """Parameters of the rover firmware."""
     return [
         ParamEntry("COM_OF_LOSS_T", "COM_OF_LOSS_T"),
-        ParamEntry("GND_LAW", "rover_law", encode=ROVER_LAW_CODES),
+        ParamEntry("GND_LAW", "rover_law", encode=ROVER_LAW_CODES, param_type=INT32),
         ParamEntry("GND_KGP_X", "k_g_p", 0),
         ParamEntry("GND_KGP_Y", "k_g_p", 1),
         ParamEntry("GND_KGD_X", "k_g_d", 0),
@@ -123,4 +176,5 @@ def rover_entries():
         ParamEntry("GND_SPEED_P", "rover_speed_gain"),
         ParamEntry("GND_HDG_P", "rover_heading_gain"),
         ParamEntry("GND_ACC_RAD", "rover_accept_radius"),
+        ParamEntry("SIM_GPS_USED", "SIM_GPS_USED", param_type=INT32),
     ]

@@ -8,10 +8,20 @@ SET_ATTITUDE_TARGET (PX4 semantics): ``q`` (w, x, y, z) rotates LOCAL_NED into b
 type_mask bits: 1/2/4 body roll/pitch/yaw rate ignore, 32 thrust_body set (accepted, unused),
 64 THROTTLE_IGNORE, 128 ATTITUDE_IGNORE. Other bits are unknown and rejected.
 
-SET_POSITION_TARGET_LOCAL_NED (ArduPilot-style masks, rover): frame MAV_FRAME_LOCAL_NED (1);
-bits 1/2/4 x/y/z ignore, 8/16/32 vx/vy/vz ignore, 64/128/256 acceleration ignore, 512 force,
-1024 yaw ignore, 2048 yaw rate ignore. The rover uses x, y and vx, vy; a target with neither
-position nor velocity in the plane is rejected.
+SET_POSITION_TARGET_LOCAL_NED (rover, :func:`parse_position_target`): frame
+MAV_FRAME_LOCAL_NED (1); bits 1/2/4 x/y/z ignore, 8/16/32 vx/vy/vz ignore, 64/128/256
+acceleration ignore, 512 force, 1024 yaw ignore, 2048 yaw rate ignore. The rover uses x, y and
+vx, vy; a target with neither position nor velocity in the plane is rejected.
+
+SET_POSITION_TARGET_LOCAL_NED and SET_POSITION_TARGET_GLOBAL_INT for the drone
+(:func:`parse_local_target`, :func:`parse_global_target`) as PX4's ``mavlink_receiver.cpp``
+reads them (``handle_message_set_position_target_local_ned`` / ``_global_int``): every ignored
+field becomes NaN (as does a NaN in a used field: PX4 copies it through, and NaN means "not
+controlled"); MAV_FRAME_BODY_NED rotates velocity and acceleration by the vehicle's attitude
+(an ignored component counts as 0, and the whole group is NaN if any of its bits is set), its
+position is NaN; other frames are refused; FORCE_SET with an acceleration is refused ("force not
+supported"); nothing finite is refused. The result is a :class:`PositionTarget` with PX4's
+``offboard_control_mode`` flags (position / velocity / acceleration: any finite component).
 """
 
 from __future__ import annotations
@@ -43,10 +53,21 @@ VXY_IGNORE = (
     mavlink2.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_VY_IGNORE
 )
 
+# PX4 ``offboard_control_mode`` flags a PositionTarget may carry (commander.OffboardFlags values;
+# repeated here, not imported, so that this protocol module stays below the commander)
+FLAG_POSITION, FLAG_VELOCITY, FLAG_ACCELERATION = 1, 2, 4
+_POS_BITS = 1 | 2 | 4
+_VEL_BITS = 8 | 16 | 32
+_ACC_BITS = 64 | 128 | 256
+_FORCE_SET = 512
+_YAW_IGNORE, _YAW_RATE_IGNORE = 1024, 2048
+
 QUAT_NORM_TOLERANCE = 1e-2
 MAX_RATE = 20.0  # rad/s; beyond this a body rate is a corrupt value, not a command
 MAX_COORD = 1.0e4  # m
 MAX_SPEED = 50.0  # m/s
+MAX_ACCEL = 100.0  # m/s^2
+MAX_YAW = 100.0  # rad (a yaw is taken as given, PX4 wraps it; beyond this it is corrupt)
 
 
 class InvalidSetpoint(ValueError):
@@ -139,3 +160,128 @@ def parse_position_target(msg) -> PositionSetpoint:
     if pos is None and vel is None:
         raise InvalidSetpoint(name, "type_mask", "x, y and/or vx, vy used", mask)
     return PositionSetpoint(pos, vel, int(msg.time_boot_ms))
+
+
+@dataclass(frozen=True)
+class PositionTarget:
+    """A drone's checked SET_POSITION_TARGET_*: LOCAL_NED position [m], velocity [m/s],
+    acceleration [m/s^2] (NaN = not set), yaw [rad] and yaw rate [rad/s] (NaN = not set), and
+    the ``offboard_control_mode`` flags they make (FLAG_POSITION | FLAG_VELOCITY | ...)."""
+
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    acceleration: tuple[float, float, float]
+    yaw: float
+    yawspeed: float
+    flags: int
+    time_boot_ms: int
+
+
+def _field(name: str, field: str, value, limit: float, ignored: bool) -> float:
+    """A used field's value (NaN stays NaN: "not controlled"), NaN if ignored; +-inf and
+    values beyond ``limit`` are corrupt and refused."""
+    if ignored:
+        return math.nan
+    v = float(value)
+    if math.isnan(v):
+        return v
+    if not math.isfinite(v) or abs(v) > limit:
+        raise InvalidSetpoint(name, field, f"a finite number within +-{limit:g} or NaN", value)
+    return v
+
+
+def _rotate(r, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """r (3x3 rows) @ v in plain floats."""
+    return tuple(r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2] for i in range(3))
+
+
+def _target(name, mask, msg, position, frame_body, r_ned_frd) -> PositionTarget:
+    """The velocity, acceleration, yaw and flags part shared by the local and global forms."""
+    if mask & ~POS_KNOWN_BITS:
+        raise InvalidSetpoint(name, "type_mask", f"only bits 0x{POS_KNOWN_BITS:03x}", mask)
+    vel = tuple(
+        _field(name, f, getattr(msg, f), MAX_SPEED, bool(mask & bit))
+        for f, bit in (("vx", 8), ("vy", 16), ("vz", 32))
+    )
+    acc = tuple(
+        _field(name, f, getattr(msg, f), MAX_ACCEL, bool(mask & bit))
+        for f, bit in (("afx", 64), ("afy", 128), ("afz", 256))
+    )
+    if frame_body:
+        # mavlink_receiver.cpp: R(q) of the vehicle attitude takes FRD to NED; an ignored
+        # component counts as 0, and if any component is ignored the group is unset
+        if mask & _VEL_BITS:
+            vel = (math.nan,) * 3
+        else:
+            vel = _rotate(r_ned_frd, vel)
+        if mask & _ACC_BITS:
+            acc = (math.nan,) * 3
+        else:
+            acc = _rotate(r_ned_frd, acc)
+    if mask & _FORCE_SET and any(map(math.isfinite, acc)):
+        raise InvalidSetpoint(name, "type_mask", "no FORCE_SET (force not supported)", mask)
+    yaw = _field(name, "yaw", msg.yaw, MAX_YAW, bool(mask & _YAW_IGNORE))
+    yawspeed = _field(name, "yaw_rate", msg.yaw_rate, MAX_RATE, bool(mask & _YAW_RATE_IGNORE))
+    flags = 0
+    if any(map(math.isfinite, position)):
+        flags |= FLAG_POSITION
+    if any(map(math.isfinite, vel)):
+        flags |= FLAG_VELOCITY
+    if any(map(math.isfinite, acc)):
+        flags |= FLAG_ACCELERATION
+    if not flags:
+        raise InvalidSetpoint(
+            name, "type_mask", "a finite position, velocity or acceleration", mask
+        )
+    return PositionTarget(position, vel, acc, yaw, yawspeed, flags, int(msg.time_boot_ms))
+
+
+def parse_local_target(msg, r_ned_frd) -> PositionTarget:
+    """Check a drone's SET_POSITION_TARGET_LOCAL_NED (PX4 semantics, module docstring).
+
+    ``r_ned_frd``: the vehicle's attitude as 3x3 rows (v_NED = R v_FRD), for MAV_FRAME_BODY_NED.
+    """
+    name = "SET_POSITION_TARGET_LOCAL_NED"
+    frame = int(msg.coordinate_frame)
+    if frame not in (mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_BODY_NED):
+        raise InvalidSetpoint(
+            name, "coordinate_frame", "1 (LOCAL_NED) or 8 (BODY_NED)", msg.coordinate_frame
+        )
+    mask = int(msg.type_mask)
+    body = frame == mavlink2.MAV_FRAME_BODY_NED
+    if body:
+        position = (math.nan,) * 3
+    else:
+        position = tuple(
+            _field(name, f, getattr(msg, f), MAX_COORD, bool(mask & bit))
+            for f, bit in (("x", 1), ("y", 2), ("z", 4))
+        )
+    return _target(name, mask, msg, position, body, r_ned_frd)
+
+
+def parse_global_target(msg, origin, home_alt: float) -> PositionTarget:
+    """Check a drone's SET_POSITION_TARGET_GLOBAL_INT: latitude/longitude (degE7) projected
+    about ``origin`` (a :class:`tetherkite.common.geodesy.GeodeticOrigin`, PX4's MapProjection
+    about the EKF's reference), altitude AMSL (MAV_FRAME_GLOBAL_INT) or above home
+    (GLOBAL_RELATIVE_ALT_INT, home at ``home_alt`` m AMSL). The position is used only when none
+    of x, y, z is ignored, as in PX4; velocity and acceleration are LOCAL_NED."""
+    name = "SET_POSITION_TARGET_GLOBAL_INT"
+    frame = int(msg.coordinate_frame)
+    if frame not in (mavlink2.MAV_FRAME_GLOBAL_INT, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+        raise InvalidSetpoint(
+            name, "coordinate_frame", "5 (GLOBAL_INT) or 6 (GLOBAL_RELATIVE_ALT_INT)", frame
+        )
+    mask = int(msg.type_mask)
+    position = (math.nan,) * 3
+    if not mask & _POS_BITS:
+        lat, lon = int(msg.lat_int) * 1e-7, int(msg.lon_int) * 1e-7
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise InvalidSetpoint(name, "lat_int/lon_int", "a latitude and longitude", (lat, lon))
+        alt = _field(name, "alt", msg.alt, 1.0e5, False)
+        if frame == mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
+            alt += home_alt
+        north, east, down = origin.to_local(lat, lon, alt)
+        position = (float(north), float(east), float(down))
+        if any(abs(c) > MAX_COORD for c in position if math.isfinite(c)):
+            raise InvalidSetpoint(name, "lat_int/lon_int", f"within {MAX_COORD:g} m", position)
+    return _target(name, mask, msg, position, False, None)

@@ -31,6 +31,7 @@ from tetherkite.autopilot.mavlink_drone import DroneMavlink
 from tetherkite.autopilot.mavlink_rover import RoverMavlink
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.rover import RoverControl, RoverPhysics
+from tetherkite.common.geodesy import GeodeticOrigin
 
 TICK0_RESEND_S = 0.2
 
@@ -103,7 +104,8 @@ class Simulator:
 
     Built directly from WorldParams and AutopilotParams so tests and the benchmark need no
     scenario file. ``trace_setpoints`` records (setpoint time_boot_ms, wall time of the physics
-    step that first used it) for the latency benchmark.
+    step that first used it) for the latency benchmark. ``origin`` is the geodetic point of
+    the world's (0, 0, 0) (PX4 SITL's home by default), for both vehicles' global positions.
     """
 
     def __init__(
@@ -118,6 +120,7 @@ class Simulator:
         signing_key: bytes | None = None,
         record_truth: bool = True,
         trace_setpoints: bool = False,
+        origin: GeodeticOrigin | None = None,
     ):
         from tetherkite.sim.world import World
 
@@ -132,8 +135,14 @@ class Simulator:
         self.drone = DroneControl(drone_physics(world_params), self.params)
         self.rover = RoverControl(rover_physics(world_params), self.params)
         self.vehicles = (self.drone, self.rover)
+        # both vehicles' positions are LOCAL_NED about one geodetic origin ([world] origin)
+        self.origin = origin or GeodeticOrigin()
         edge = dict(
-            bind=bind, signing_key=signing_key, unix_time_base=base, lockstep_markers=self.lockstep
+            bind=bind,
+            signing_key=signing_key,
+            unix_time_base=base,
+            lockstep_markers=self.lockstep,
+            origin=self.origin,
         )
         self.drone_mavlink = DroneMavlink(self.drone, drone_ports, **edge)
         self.rover_mavlink = RoverMavlink(self.rover, rover_ports, **edge)
@@ -299,7 +308,7 @@ class Simulator:
                 # nobody has spoken yet: hold tick 0 and keep announcing it
                 if now >= resend:
                     for m in self.mavlink:
-                        for name in ("HEARTBEAT", *m.streams.interval):
+                        for name in m.streamed:
                             msg = m.build(name)
                             if msg is not None and name != "SYSTEM_TIME":
                                 m.send(msg)

@@ -1,24 +1,101 @@
-"""Telemetry streams on sim time: which message is due when, changeable by SET_MESSAGE_INTERVAL.
+"""Telemetry streams on sim time, per link as PX4 keeps them: which message is due when.
 
-Intervals are vehicle-wide (PX4 keeps them per link; one set is enough for two links that want
-the same data). Due times are multiples of the interval on sim time, so a lockstep run emits the
-same messages at the same ticks however fast the machine.
+PX4 runs one ``Mavlink`` instance per link, each with its own stream list and rates, set at start
+from the link's mode (``src/modules/mavlink/mavlink_main.cpp``, ``configure_streams_to_default``)
+and changed by SET_MESSAGE_INTERVAL on that link only. PX4 SITL starts the offboard-API port
+(14540) in mode "onboard" and the ground-station port (14550) in mode "normal"
+(``ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink``), which then raises some of the
+ground-station port's streams to 50 Hz (``mavlink stream -r 50 -s ...``). :data:`PX4_STREAM_HZ`
+copies both mode tables for the messages this firmware builds, :data:`SITL_GCS_HZ` the SITL
+raises; :func:`link_rates` combines them per link. Each link owns a :class:`StreamScheduler`.
+
+Due times are multiples of the interval on sim time, so a lockstep run emits the same messages at
+the same ticks however fast the machine.
 """
 
 from __future__ import annotations
 
 import math
 
+ONBOARD = "onboard"
+NORMAL = "normal"
+#: The mode of each destination port, in the order the Simulator passes them (offboard, GCS)
+LINK_MODES = (ONBOARD, NORMAL)
+
+#: PX4's sim GPS (src/modules/simulation/sensor_gps_sim/SensorGpsSim.cpp) samples at 8 Hz. The
+#: onboard mode streams GPS_RAW_INT "unlimited": every new sample, hence this rate.
+GPS_SAMPLE_HZ = 8.0
+
+#: Default rates [Hz] per link mode, from mavlink_main.cpp's streams_mode_onboard and
+#: streams_mode_normal. HEARTBEAT is configured at 1 Hz on every link (Mavlink::task_main). A
+#: stream a mode does not list is off there (0) but can be switched on by SET_MESSAGE_INTERVAL.
+PX4_STREAM_HZ: dict[str, dict[str, float]] = {
+    ONBOARD: {
+        "HEARTBEAT": 1.0,
+        "ATTITUDE": 100.0,
+        "ATTITUDE_QUATERNION": 50.0,
+        "ATTITUDE_TARGET": 10.0,
+        "LOCAL_POSITION_NED": 30.0,
+        "GLOBAL_POSITION_INT": 50.0,
+        "GPS_RAW_INT": GPS_SAMPLE_HZ,
+        "ALTITUDE": 10.0,
+        "VFR_HUD": 10.0,
+        "SYS_STATUS": 5.0,
+        "EXTENDED_SYS_STATE": 5.0,
+        "HOME_POSITION": 0.5,
+        "BATTERY_STATUS": 0.5,
+        "SYSTEM_TIME": 1.0,
+    },
+    NORMAL: {
+        "HEARTBEAT": 1.0,
+        "ATTITUDE": 15.0,
+        "ATTITUDE_QUATERNION": 10.0,
+        "ATTITUDE_TARGET": 2.0,
+        "LOCAL_POSITION_NED": 1.0,
+        "GLOBAL_POSITION_INT": 5.0,
+        "GPS_RAW_INT": 5.0,
+        "ALTITUDE": 1.0,
+        "VFR_HUD": 4.0,
+        "SYS_STATUS": 1.0,
+        "EXTENDED_SYS_STATE": 1.0,
+        "HOME_POSITION": 0.5,
+        "BATTERY_STATUS": 0.5,
+    },
+}
+
+
+#: What PX4 SITL's px4-rc.mavlink sets on the ground-station link after starting it [Hz].
+SITL_GCS_HZ = {
+    "LOCAL_POSITION_NED": 50.0,
+    "GLOBAL_POSITION_INT": 50.0,
+    "ATTITUDE": 50.0,
+    "ATTITUDE_QUATERNION": 50.0,
+    "ATTITUDE_TARGET": 50.0,
+}
+
+
+def link_mode(index: int) -> str:
+    """The PX4 mode of destination port ``index`` (0 the offboard API, then ground stations)."""
+    return LINK_MODES[min(index, len(LINK_MODES) - 1)]
+
+
+def link_rates(mode: str, names) -> dict[str, float]:
+    """PX4 SITL's default rate [Hz] on a link of ``mode`` of each stream in ``names`` (0: off)."""
+    table = PX4_STREAM_HZ[mode]
+    if mode == NORMAL:
+        table = {**table, **SITL_GCS_HZ}
+    return {name: table.get(name, 0.0) for name in names}
+
 
 class StreamScheduler:
-    """Message name -> interval [s]; ``due(now)`` yields the names to send now."""
+    """One link's streams: message name -> interval [s]; ``due(now)`` yields the names to send."""
 
     def __init__(self, defaults_hz: dict[str, float]):
         self.defaults = {name: (1.0 / hz if hz > 0 else None) for name, hz in defaults_hz.items()}
         self.interval: dict[str, float | None] = dict(self.defaults)
         self.next_due: dict[str, float] = dict.fromkeys(self.defaults, 0.0)
         # earliest due time of any stream: due() runs at the physics rate (240 Hz) and most
-        # steps have nothing due (the fastest default stream is 50 Hz), so that is one compare
+        # steps have nothing due, so that is one compare
         self._earliest = 0.0
 
     def known(self, name: str) -> bool:

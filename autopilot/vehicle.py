@@ -6,9 +6,20 @@ telemetry from the control's typed state and turns what arrives into checked set
 typed requests for it, as PX4's mavlink module sits beside commander and the controllers.
 
 - Telemetry: message ``NAME`` is built by the method ``_msg_NAME`` (None while there is nothing
-  to say), only when it is due or asked for. ``stream_defaults_hz`` lists the streams and their
-  default rates; SET_MESSAGE_INTERVAL changes them, REQUEST_MESSAGE asks for any message with a
-  builder. A new message is one builder (and a row there if it streams).
+  to say), only when it is due or asked for, once per physics step however many links want it.
+  ``streamed`` lists the streams; each link has its own rates, PX4 SITL's defaults for its mode
+  (:mod:`autopilot.streams`: the offboard port "onboard", the ground-station port "normal").
+  SET_MESSAGE_INTERVAL changes the rates of the link it arrives on only, REQUEST_MESSAGE asks
+  for any message with a builder and is answered on its link. A new message is one builder (and
+  a name in ``streamed`` if it streams).
+- Positions: the world's local frame (W, ENU) is LOCAL_NED about the geodetic ``origin``
+  (:class:`tetherkite.common.geodesy.GeodeticOrigin`, PX4's MapProjection), which gives
+  GLOBAL_POSITION_INT and HOME_POSITION their latitude, longitude and altitude. Home is the
+  control side's ``home_ned`` (the start position, then where the vehicle armed, as PX4's
+  Commander::arm sets it).
+- Parameters: :class:`~autopilot.paramtable.ParamTable` with PX4's types; INT32 values travel
+  byte-wise (:mod:`autopilot.param_encoding`), a PARAM_SET of the wrong type is refused
+  (``mavlink_parameters.cpp``: "param types mismatch", no PARAM_VALUE).
 - Incoming: :attr:`MavlinkVehicle.handlers` maps a message type to its handler. COMMAND_LONG and
   COMMAND_INT become a :class:`Command`, dispatched by id through
   :attr:`MavlinkVehicle.commands`; a command handler returns the MAV_RESULT for COMMAND_ACK (the
@@ -29,32 +40,52 @@ from pymavlink.dialects.v20 import common as mavlink2
 from tetherkite.autopilot.commander import Result
 from tetherkite.autopilot.control import VehicleControl
 from tetherkite.autopilot.link import UdpLink
+from tetherkite.autopilot.param_encoding import from_wire, to_wire
 from tetherkite.autopilot.paramtable import ParamTable
 from tetherkite.autopilot.setpoints import InvalidSetpoint
-from tetherkite.autopilot.streams import StreamScheduler
+from tetherkite.autopilot.streams import StreamScheduler, link_mode, link_rates
+from tetherkite.common.geodesy import GeodeticOrigin
 from tetherkite.common.px4_modes import LAND, Mode
 
 ARM_FORCE_MAGIC = 21196
+# What PX4 advertises (mavlink_main.cpp, send_autopilot_capabilities) and this firmware does:
+# byte-wise INT32 parameters, COMMAND_INT, the offboard setpoints, MAVLink 2, and MISSION_INT (an
+# empty mission: MISSION_REQUEST_LIST is answered with a count of 0). Left out: PX4's
+# PARAM_FLOAT (deprecated, read by some clients as C-cast encoding, which contradicts
+# ENCODE_BYTEWISE), FTP, actuator targets, flight termination, fence and rally, which this
+# firmware does not have. SET_POSITION_TARGET_GLOBAL_INT is taken (as by PX4, which does not
+# advertise it).
 CAPABILITIES = (
-    mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-    | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
     | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 )
 # Handled before the target check, whoever they are addressed to
 UNADDRESSED = frozenset({"HEARTBEAT", "RADIO_STATUS", "TIMESYNC"})
+# PX4 SITL's simulated receiver: SIM_GPS_USED satellites (sensor_gps_sim, default 10)
+DEFAULT_SATELLITES = 10
+
+
+def centidegrees(yaw: float) -> int:
+    """A NED yaw [rad] as PX4 sends headings: degrees of wrap_2pi(yaw) x 100, 0..35999."""
+    return int(round(math.degrees(yaw % (2.0 * math.pi)) * 100.0)) % 36000
 
 
 class Command(NamedTuple):
     """A COMMAND_LONG or COMMAND_INT as its handler reads it.
 
     ``params`` are param1..param7 as sent (COMMAND_INT's x, y, z as 5..7), ``source`` the
-    sender's (system, component), which the COMMAND_ACK targets."""
+    sender's (system, component), which the COMMAND_ACK targets, ``link`` the UdpLink it came
+    on (None when parsed outside a link): per-link commands (message intervals) act there."""
 
     id: int
     params: tuple[float, ...]
     source: tuple[int, int]
+    link: UdpLink | None = None
 
     def param(self, n: int, default: float = 0.0) -> float:
         """param ``n`` (1..7), with NaN (unused, as SDKs send it) read as ``default``."""
@@ -66,14 +97,14 @@ class Command(NamedTuple):
 Answer = tuple[Result, "mavlink2.MAVLink_message | None"]
 
 
-def parse_command(msg) -> Command:
-    """The :class:`Command` a COMMAND_LONG or COMMAND_INT carries."""
+def parse_command(msg, link: UdpLink | None = None) -> Command:
+    """The :class:`Command` a COMMAND_LONG or COMMAND_INT carries (arrived on ``link``)."""
     if msg.get_type() == "COMMAND_INT":
         rest = (msg.x, msg.y, msg.z)
     else:
         rest = (msg.param5, msg.param6, msg.param7)
     params = tuple(float(v) for v in (msg.param1, msg.param2, msg.param3, msg.param4, *rest))
-    return Command(int(msg.command), params, (msg.get_srcSystem(), msg.get_srcComponent()))
+    return Command(int(msg.command), params, (msg.get_srcSystem(), msg.get_srcComponent()), link)
 
 
 def message_name(msg_id: int) -> str | None:
@@ -83,11 +114,12 @@ def message_name(msg_id: int) -> str | None:
 
 
 class MavlinkVehicle:
-    """One MAVLink system: ``sysid``, component 1, one UdpLink per destination port, around
-    ``control``."""
+    """One MAVLink system: ``sysid``, component 1, one UdpLink per destination port (the first
+    the offboard API's, PX4 mode "onboard"; the others ground stations', "normal"), around
+    ``control``; positions about the geodetic ``origin``."""
 
     mav_type = mavlink2.MAV_TYPE_GENERIC
-    stream_defaults_hz: dict[str, float] = {}
+    streamed: tuple[str, ...] = ()
 
     def __init__(
         self,
@@ -98,22 +130,24 @@ class MavlinkVehicle:
         signing_key: bytes | None = None,
         unix_time_base: float | None = None,
         lockstep_markers: bool = False,
+        origin: GeodeticOrigin | None = None,
     ):
         self.control = control
         self.sysid = sysid
-        # A destination port of 0 is no link at all: a batch run with no ground station saves
-        # half of its sends (each datagram to a closed port also costs an ICMP round).
-        self.links = [
-            UdpLink(p, sysid, 1, bind=bind, signing_key=signing_key, link_id=i)
-            for i, p in enumerate(ports)
-            if p
-        ]
-        self.streams = StreamScheduler(self.stream_defaults_hz)
-        self.table = ParamTable(self._param_entries(), lambda: control.params, control.set_params)
+        self.origin = origin or GeodeticOrigin()
         self.builders = {n[5:]: getattr(self, n) for n in dir(self) if n.startswith("_msg_")}
-        unbuilt = sorted(set(self.stream_defaults_hz) - set(self.builders))
+        unbuilt = sorted(set(self.streamed) - set(self.builders))
         if unbuilt:
             raise TypeError(f"{type(self).__name__}: streams without a _msg_ builder: {unbuilt}")
+        # A destination port of 0 is no link at all: a batch run with no ground station saves
+        # half of its sends (each datagram to a closed port also costs an ICMP round). The mode
+        # goes by the port's place, so a missing ground-station port leaves the offboard one's.
+        self._link_args = dict(bind=bind, signing_key=signing_key)
+        self.links: list[UdpLink] = []
+        for i, p in enumerate(ports):
+            if p:
+                self.add_link(p, i)
+        self.table = ParamTable(self._param_entries(), lambda: control.params, control.set_params)
         self.handlers = {
             "COMMAND_LONG": self._on_command,
             "COMMAND_INT": self._on_command,
@@ -121,6 +155,7 @@ class MavlinkVehicle:
             "PARAM_REQUEST_READ": self._on_param_request_read,
             "PARAM_SET": self._on_param_set,
             "SET_MODE": self._on_set_mode,
+            "MISSION_REQUEST_LIST": self._on_mission_request_list,
         }
         self.commands = {
             mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
@@ -144,6 +179,14 @@ class MavlinkVehicle:
 
     def _param_entries(self):
         return []
+
+    def add_link(self, dest_port: int, link_id: int) -> UdpLink:
+        """A new link to ``dest_port``: PX4 mode and default streams of place ``link_id``."""
+        mode = link_mode(link_id)
+        link = UdpLink(dest_port, self.sysid, 1, link_id=link_id, mode=mode, **self._link_args)
+        link.streams = StreamScheduler(link_rates(mode, self.streamed))
+        self.links.append(link)
+        return link
 
     # -- sending ---------------------------------------------------------------------------
     @property
@@ -177,16 +220,27 @@ class MavlinkVehicle:
         return None if builder is None else builder()
 
     def publish_due(self, now: float) -> None:
-        """Send the control's notices, then every stream due at sim time ``now``."""
+        """Send the control's notices, then on each link every stream due there at sim time
+        ``now`` (a message due on several links is built once)."""
         self.now = now
         if self._notices:
             self._send_notices()
-        for name in self.streams.due(now):
-            if name == "SYSTEM_TIME" and self.lockstep_markers:
-                continue  # in lockstep SYSTEM_TIME is the tick marker, sent last, only then
-            msg = self.builders[name]()
-            if msg is not None:
-                self.send(msg)
+        built = None
+        for link in self.links:
+            names = link.streams.due(now)
+            if not names:
+                continue  # the common case at the physics rate: nothing due on this link
+            if built is None:
+                built = {}
+            for name in names:
+                if name == "SYSTEM_TIME" and self.lockstep_markers:
+                    continue  # in lockstep SYSTEM_TIME is the tick marker, sent last, only then
+                if name in built:
+                    msg = built[name]
+                else:
+                    msg = built[name] = self.builders[name]()
+                if msg is not None:
+                    link.send(msg)
 
     def tick_marker(self, now: float) -> None:
         """SYSTEM_TIME carrying the tick time: the lockstep marker (sent last in a tick)."""
@@ -213,12 +267,81 @@ class MavlinkVehicle:
             CAPABILITIES, version, 0, 0, 0, b"\0" * 8, b"\0" * 8, b"\0" * 8, 0, 0, self.sysid
         )
 
-    def _msg_HOME_POSITION(self):
-        # no global frame in the sim: lat/lon/alt 0, local home = the start position (NED)
-        h = self.control.home_ned
-        return mavlink2.MAVLink_home_position_message(
-            0, 0, 0, h[0], h[1], h[2], [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
+    # -- positions (the vehicle's edge says where its body is) -----------------------------
+    def _pose_ned(self):
+        """(position, velocity) LOCAL_NED [m, m/s] as float tuples and the heading (NED yaw,
+        rad) of the last state; None before the first."""
+        return None
+
+    def _home_global(self) -> tuple[float, float, float]:
+        """Home's latitude, longitude [deg] and altitude [m AMSL]."""
+        n, e, d = (float(v) for v in self.control.home_ned)
+        return self.origin.to_global_floats(n, e, d)
+
+    def _msg_GLOBAL_POSITION_INT(self):
+        """GLOBAL_POSITION_INT as PX4's streams/GLOBAL_POSITION_INT.hpp fills it: lat/lon
+        [1e-7 deg], alt [mm AMSL], relative_alt [mm above home], vx/vy/vz [cm/s NED], hdg
+        [cdeg, 0..359.99]. PX4 truncates lat/lon to integers; they are rounded here, which
+        halves the quantisation (1e-7 deg of latitude is 1.1 cm)."""
+        pose = self._pose_ned()
+        if pose is None or self.gps_satellites() < 4:
+            return None  # no global position without a GPS fix (EKF2 has no other source here)
+        (n, e, d), (vn, ve, vd), yaw = pose
+        lat, lon, alt = self.origin.to_global_floats(n, e, d)
+        home_d = float(self.control.home_ned[2])
+        return mavlink2.MAVLink_global_position_int_message(
+            self.time_boot_ms,
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            int(round(alt * 1000.0)),
+            int(round((home_d - d) * 1000.0)),
+            int(round(vn * 100.0)),
+            int(round(ve * 100.0)),
+            int(round(vd * 100.0)),
+            centidegrees(yaw),
         )
+
+    def _msg_HOME_POSITION(self):
+        """HOME_POSITION as PX4's streams/HOME_POSITION.hpp: the geodetic home, the local one
+        (LOCAL_NED about the origin), the attitude at home (NaN when not captured: PX4 takes it
+        only on the ground, HomePosition::setHomePosition), approach vector 0."""
+        lat, lon, alt = self._home_global()
+        h = self.control.home_ned
+        yaw = getattr(self.control, "home_yaw", math.nan)
+        if math.isfinite(yaw):
+            q = [math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)]
+        else:
+            q = [math.nan] * 4
+        return mavlink2.MAVLink_home_position_message(
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            int(round(alt * 1000.0)),
+            float(h[0]),
+            float(h[1]),
+            float(h[2]),
+            q,
+            0.0,
+            0.0,
+            0.0,
+            self.time_boot_ms * 1000,
+        )
+
+    # -- health -------------------------------------------------------------------------------
+    def ready_to_arm(self) -> tuple[bool, str]:
+        """(arming possible now, why not) as the control side says: its ``ready_to_arm`` and
+        ``prearm_reason`` (PX4's health_report can_arm_mode_flags), else its preflight()."""
+        ready = getattr(self.control, "ready_to_arm", None)
+        if ready is not None:
+            return bool(ready), str(getattr(self.control, "prearm_reason", ""))
+        return self.control.preflight()
+
+    def gps_fix(self) -> bool:
+        """A 3-D fix: SIM_GPS_USED (PX4 SITL's satellite count, default 10) at least 4, as
+        SensorGpsSim.cpp decides, and a state to take the position from."""
+        return self._pose_ned() is not None and self.gps_satellites() >= 4
+
+    def gps_satellites(self) -> int:
+        return int(getattr(self.control.params, "SIM_GPS_USED", DEFAULT_SATELLITES))
 
     # -- receiving -------------------------------------------------------------------------
     def poll(self, now: float, ready=None) -> int:
@@ -283,8 +406,8 @@ class MavlinkVehicle:
         link.send(
             mavlink2.MAVLink_param_value_message(
                 e.name.encode(),
-                self.table.value(i),
-                mavlink2.MAV_PARAM_TYPE_REAL32,
+                to_wire(self.table.value(i), e.param_type),
+                e.param_type,
                 len(self.table),
                 i,
             )
@@ -306,7 +429,13 @@ class MavlinkVehicle:
 
     def _on_param_set(self, msg, link: UdpLink, now: float) -> None:
         name = msg.param_id.rstrip("\0") if isinstance(msg.param_id, str) else ""
-        i, err = self.table.set(name, float(msg.param_value))
+        i = self.table.by_name.get(name, -1)
+        if i >= 0 and int(msg.param_type) != self.table.entries[i].param_type:
+            # PX4 (mavlink_parameters.cpp): "param types mismatch", nothing set, no PARAM_VALUE
+            self.statustext(f"Param {name}: types mismatch", mavlink2.MAV_SEVERITY_WARNING)
+            return
+        value = from_wire(float(msg.param_value), self.table.entries[i].param_type if i >= 0 else 0)
+        i, err = self.table.set(name, value)
         if err:
             self.statustext(err, mavlink2.MAV_SEVERITY_WARNING)
         if i >= 0:
@@ -315,8 +444,16 @@ class MavlinkVehicle:
                 self._send_param(i, lk)
 
     # -- commands --------------------------------------------------------------------------
+    def _on_mission_request_list(self, msg, link: UdpLink, now: float) -> None:
+        # no mission storage: the mission (of any type) is empty, as PX4's at boot
+        link.send(
+            mavlink2.MAVLink_mission_count_message(
+                msg.get_srcSystem(), msg.get_srcComponent(), 0, int(msg.mission_type)
+            )
+        )
+
     def _on_command(self, msg, link: UdpLink, now: float) -> None:
-        cmd = parse_command(msg)
+        cmd = parse_command(msg, link)
         handler = self.commands.get(cmd.id)
         result, reply = (Result.UNSUPPORTED, None) if handler is None else handler(cmd, now)
         link.send(mavlink2.MAVLink_command_ack_message(cmd.id, int(result), 0, 0, *cmd.source))
@@ -352,19 +489,25 @@ class MavlinkVehicle:
     def _cmd_request_capabilities(self, cmd: Command, now: float) -> Answer:
         return Result.ACCEPTED, self._msg_AUTOPILOT_VERSION()
 
+    def _streams_of(self, cmd: Command) -> StreamScheduler:
+        """The stream rates of the link ``cmd`` came on (the first link's if none)."""
+        return (cmd.link or self.links[0]).streams
+
     def _cmd_set_message_interval(self, cmd: Command, now: float) -> Answer:
         name = message_name(int(cmd.param(1)))
-        if name is None or not self.streams.known(name):
+        streams = self._streams_of(cmd)
+        if name is None or not streams.known(name):
             return Result.DENIED, None
-        self.streams.set_interval_us(name, cmd.param(2), now)
+        streams.set_interval_us(name, cmd.param(2), now)
         return Result.ACCEPTED, None
 
     def _cmd_get_message_interval(self, cmd: Command, now: float) -> Answer:
         msg_id = int(cmd.param(1))
         name = message_name(msg_id)
-        if name is None or not self.streams.known(name):
+        streams = self._streams_of(cmd)
+        if name is None or not streams.known(name):
             return Result.DENIED, None
-        interval = mavlink2.MAVLink_message_interval_message(msg_id, self.streams.interval_us(name))
+        interval = mavlink2.MAVLink_message_interval_message(msg_id, streams.interval_us(name))
         return Result.ACCEPTED, interval
 
     def close(self) -> None:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -106,6 +107,31 @@ class GeodeticOrigin:
         """(lat [deg], lon [deg], alt [m AMSL]) of a NED position."""
         lat, lon = self.projection.reproject(north, east)
         return lat, lon, self.alt - np.asarray(down, dtype=float)
+
+    @cached_property
+    def _sin_cos_lat0(self) -> tuple[float, float]:
+        lat0 = math.radians(self.lat)
+        return math.sin(lat0), math.cos(lat0)
+
+    def to_global_floats(
+        self, north: float, east: float, down: float
+    ) -> tuple[float, float, float]:
+        """:meth:`to_global` of one position, in plain floats (``math``, no numpy): the
+        telemetry path, which converts one position per message at up to 50 Hz per link."""
+        sin_lat0, cos_lat0 = self._sin_cos_lat0
+        x_rad = north / CONSTANTS_RADIUS_OF_EARTH
+        y_rad = east / CONSTANTS_RADIUS_OF_EARTH
+        c = math.hypot(x_rad, y_rad)
+        if c == 0.0:
+            return self.lat, self.lon, self.alt - down
+        sin_c, cos_c = math.sin(c), math.cos(c)
+        arg = min(max(cos_c * sin_lat0 + x_rad * sin_c * cos_lat0 / c, -1.0), 1.0)
+        lon = math.atan2(y_rad * sin_c, c * cos_lat0 * cos_c - x_rad * sin_lat0 * sin_c)
+        return (
+            math.degrees(math.asin(arg)),
+            math.degrees(math.radians(self.lon) + lon),
+            self.alt - down,
+        )
 
     def to_local(self, lat, lon, alt) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(north, east, down) [m] of a latitude, longitude [deg] and altitude [m AMSL]."""

@@ -12,6 +12,12 @@ LINK_FRAME forces (the drone's inertial frame is its link frame, so body coordin
 LINK_FRAME external torque on a base is not reliable across versions, so the yaw moment is a
 couple of forces). Optional first-order rotor lag (``rotor_time_constant``).
 
+Ground: the drone's URDF collision box (its skids and rotor guards, 0.3 x 0.3 x 0.06 m for the
+paper's airframe) rests on the plane, so a drone can start landed (``ground-start``: centre
+0.03 m up, rotors stopped) and take off. ``WorldState.drone_contact_ground`` is the contact
+query between that box and the plane, run only while the drone's centre is within reach of it
+(half its bounding-box diagonal plus ``CONTACT_MARGIN``): an airborne flight never queries it.
+
 Cost (``bench/physics.py``): one step reads each vehicle once before the step (forces) and
 ``state()`` once after it, the chain with one batched call (``sim.tether``), and sends motor
 targets only when they change; the ground contact queries run only when something is low.
@@ -169,6 +175,11 @@ class World:
         p.setCollisionFilterGroupMask(
             self.drone_id, -1, GROUP_WORLD, GROUP_WORLD, physicsClientId=cid
         )
+        # a drone landed on its skids must stay put: without the friction anchor (positional
+        # friction correction) pybullet's velocity-level friction lets a resting box creep,
+        # 8 mm in 5 min under the slack tether's 15 mN; with it 0.0 mm (issue 11, ground-start).
+        # It acts only through ground contacts, so an airborne flight is not touched.
+        p.changeDynamics(self.drone_id, -1, frictionAnchor=1, physicsClientId=cid)
         self.drone_mass = dc["mass"]
         self.drone_attach_local = np.array([0.0, 0.0, dc["tether_attach_z"]])
         self._attach_local = (0.0, 0.0, float(dc["tether_attach_z"]))

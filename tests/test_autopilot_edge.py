@@ -6,10 +6,10 @@ stream it cannot build, and a command handler is one entry in its table.
 """
 
 import math
-import time
 
 import numpy as np
 import pytest
+from _wait import wait_until
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.autopilot.commander import Result
@@ -99,9 +99,7 @@ def _command(probe: Probe, edge: DroneMavlink, cmd: int, *params: float):
     """The COMMAND_ACK the edge gives to COMMAND_LONG ``cmd``."""
     p = list(params) + [0.0] * (7 - len(params))
     probe.send(mavlink2.MAVLink_command_long_message(1, 1, cmd, 0, *p))
-    deadline = time.monotonic() + 2.0
-    while edge.poll(0.0) == 0 and time.monotonic() < deadline:
-        time.sleep(0.001)
+    wait_until(lambda: edge.poll(0.0) > 0, 2.0, "the edge read the command")
     return probe.wait("COMMAND_ACK", 1.0, cond=lambda m: m.command == cmd)
 
 
@@ -124,7 +122,7 @@ def test_a_command_handler_is_one_entry_in_the_table(drone_and_edge):
 
 def test_a_stream_without_a_builder_is_refused_when_the_edge_is_built():
     class Broken(DroneMavlink):
-        stream_defaults_hz = {**DroneMavlink.stream_defaults_hz, "GPS_RAW_INT": 5.0}
+        streamed = (*DroneMavlink.streamed, "WIND_COV")
 
-    with pytest.raises(TypeError, match="GPS_RAW_INT"):
+    with pytest.raises(TypeError, match="WIND_COV"):
         Broken(DroneControl(PHYSICS, AutopilotParams()), ports=())

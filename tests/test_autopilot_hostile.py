@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from _wait import wait_until
 from pymavlink.dialects.v20 import common as mavlink2
 from test_autopilot_offboard import q_from_zyx, running_sim, stream  # noqa: F401
 
@@ -41,6 +42,12 @@ def _drained(sim, timeout: float = 30.0) -> None:
         time.sleep(0.05)
 
 
+def _empty(probe) -> None:
+    """Read everything waiting (a recv(0) returns about one datagram)."""
+    while probe.recv(0.0):
+        pass
+
+
 def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
     sim, (drone, _, rover, _) = running_sim
     assert drone.wait("HEARTBEAT", 3.0) is not None and rover.wait("HEARTBEAT", 3.0) is not None
@@ -65,9 +72,12 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
             data = bytes(data)
         (drone if i % 2 else rover).send_raw(data)
         if i % 500 == 0:
-            drone.recv(0.0)
-            rover.recv(0.0)
+            _empty(drone)
+            _empty(rover)
     _drained(sim)
+    # read what queued meanwhile: a full socket buffer would drop the STATUSTEXT asked for below
+    _empty(drone)
+    _empty(rover)
 
     nan = float("nan")
     bad = [
@@ -80,7 +90,7 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
         dict(q=good_q, thrust=0.4, type_mask=3, yaw_rate=float("inf")),
     ]
     before = sim.drone_mavlink.invalid_setpoints
-    texts = []
+    rover_before = sim.rover_mavlink.invalid_setpoints
     for kw in bad:
         drone.attitude_target(
             kw["q"],
@@ -88,13 +98,25 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
             type_mask=kw.get("type_mask", 7),
             yaw_rate=kw.get("yaw_rate", 0.0),
         )
-        texts += [m.text for m in drone.recv(0.05) if m.get_type() == "STATUSTEXT"]
     rover.position_target(x=nan, y=1.0, type_mask=0b110111111000)
     rover.position_target(x=1.0, y=1.0, type_mask=0xF000)
-    texts += [m.text for m in drone.recv(0.3) if m.get_type() == "STATUSTEXT"]
-    assert sim.drone_mavlink.invalid_setpoints - before >= len(bad)
-    assert sim.rover_mavlink.invalid_setpoints >= 2
-    assert any("Rejected" in t for t in texts), texts
+    # each one reached its vehicle and was counted there
+    wait_until(
+        lambda: (
+            sim.drone_mavlink.invalid_setpoints - before >= len(bad)
+            and sim.rover_mavlink.invalid_setpoints - rover_before >= 2
+        ),
+        5.0,
+        "every bad setpoint counted",
+    )
+    # and is reported in STATUSTEXT, at most once a second of sim time (a flood must not become
+    # a STATUSTEXT flood): a second after these, the next bad setpoint is reported
+    counted_at = sim.t
+    wait_until(lambda: sim.t > counted_at + 1.0, 5.0, "a second of sim time")
+    _empty(drone)
+    _empty(rover)
+    drone.attitude_target(good_q, 1.5)
+    assert drone.wait("STATUSTEXT", 3.0, cond=lambda m: "Rejected" in m.text) is not None
     # the last setpoint in force is still the good one
     sp = sim.drone.setpoint
     assert sp.thrust == pytest.approx(0.38) and np.allclose(sp.q, good_q, atol=1e-6)
@@ -102,6 +124,8 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
     assert np.all(sim.state.rotor_speeds <= sim.drone.physics.max_rotor_speed + 1e-9)
 
     # valid traffic still served on both vehicles
+    _empty(drone)
+    _empty(rover)
     ack = drone.command(
         1, mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
     )

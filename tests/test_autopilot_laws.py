@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tetherkite.autopilot.attitude import AttitudeTarget, pd_rotor_deviation
-from tetherkite.autopilot.commander import Commander, Result
-from tetherkite.autopilot.mixer import MIXER, hover_speed, max_thrust, mix
+from tetherkite.autopilot.attitude import AttitudeTarget, pd_axes
+from tetherkite.autopilot.commander import Commander, OffboardFlags, Result
+from tetherkite.autopilot.mixer import hover_speed, max_thrust, mix_rotors
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.rover_control import unicycle_command, wheel_speeds
 from tetherkite.autopilot.setpoints import InvalidSetpoint, parse_attitude_target
@@ -18,10 +18,10 @@ from tetherkite.common.px4_modes import LAND, LOITER, OFFBOARD, Mode
 
 def test_pd_law_eq30_32():
     tgt = AttitudeTarget(phi=0.1, theta=0.2, psi=0.3, psi_rate=0.5)
-    dev = pd_rotor_deviation(tgt, (0.0, 0.0, 0.0), np.array([1.0, 0.0, 0.0]), (100,) * 3, (20,) * 3)
+    dev = pd_axes(tgt, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (100.0,) * 3, (20.0,) * 3)
     assert np.allclose(dev, [100 * 0.1 - 20 * 1.0, 100 * 0.2, 100 * 0.3 + 20 * 0.5])
     # the yaw error goes the short way across the seam
-    d = pd_rotor_deviation(AttitudeTarget(psi=3.1), (0, 0, -3.1), np.zeros(3), (1, 1, 1), (0, 0, 0))
+    d = pd_axes(AttitudeTarget(psi=3.1), (0.0, 0.0, -3.1), (0.0,) * 3, (1.0,) * 3, (0.0,) * 3)
     assert d[2] == pytest.approx(6.2 - 2 * math.pi, abs=1e-12)  # -0.083: down through -pi
 
 
@@ -32,20 +32,26 @@ def test_hover_speed_eq8_paper_numbers():
     assert max_thrust(2.2e-4, 200.0) == pytest.approx(4 * 2.2e-4 * 200**2)
 
 
+def _mix(w_h: float, dev, top: float) -> np.ndarray:
+    return np.array(mix_rotors(w_h, *(float(d) for d in dev), top))
+
+
 def test_mixer_moments_have_eq10_signs():
     k_f, arm, w_h = 2.2e-4, 0.12, 124.5
+    # the mixer's matrix, column by column (exact: below the rotor limit it is linear)
+    mixer = np.array([_mix(w_h, e, 1000.0) - w_h for e in np.eye(3)]).T
     # Eq. 10 moments as a map of the four rotor forces (yaw: drag ~ thrust, same signs)
     a = np.array([[0, arm, 0, -arm], [-arm, 0, arm, 0], [1, -1, 1, -1]], dtype=float)
-    jac = a @ (2 * k_f * w_h * MIXER)  # d moments / d deviation, linearised at w_h
+    jac = a @ (2 * k_f * w_h * mixer)  # d moments / d deviation, linearised at w_h
     assert np.allclose(jac, np.diag(np.diag(jac)))
     assert np.all(np.diag(jac) > 0)
-    assert np.allclose(MIXER.sum(axis=0), 0.0)  # deviations leave the collective (1st order)
+    assert np.allclose(mixer.sum(axis=0), 0.0)  # deviations leave the collective (1st order)
     for axis in range(3):
         dev = np.zeros(3)
         dev[axis] = 5.0
-        f = k_f * mix(w_h, dev, 1000.0) ** 2
+        f = k_f * _mix(w_h, dev, 1000.0) ** 2
         assert (a @ f)[axis] > 0
-    w = mix(10.0, [0, 0, 50.0], 30.0)
+    w = _mix(10.0, [0, 0, 50.0], 30.0)
     assert np.all(w >= 0) and np.all(w <= 30.0)
 
 
@@ -93,18 +99,15 @@ def test_ignored_fields_may_be_nan():
     assert sp.body_rates[2] == 0.3
 
 
-def test_offboard_needs_a_stream_then_failsafe_after_loss():
+def test_offboard_needs_one_fresh_setpoint_then_failsafe_after_loss():
+    """PX4's offboardCheck.cpp: one setpoint younger than COM_OF_LOSS_T is enough."""
     p = AutopilotParams()
     c = Commander(p)
-    assert c.request_mode(0.0, OFFBOARD)[0] == Result.TEMPORARILY_REJECTED
-    for k in range(60):  # 3 Hz for 1.0 s exactly is not "more than 1 s"
-        c.on_setpoint(k / 3.0)
-        if k / 3.0 <= 1.0:
-            assert c.request_mode(k / 3.0, OFFBOARD)[0] != Result.ACCEPTED
-    assert c.request_mode(59 / 3.0 + 0.3, OFFBOARD)[0] == Result.ACCEPTED
+    assert c.request_mode(0.0, OFFBOARD)[0] == Result.TEMPORARILY_REJECTED  # none yet
+    c.on_setpoint(0.0)
+    assert c.request_mode(0.0, OFFBOARD)[0] == Result.ACCEPTED  # one is enough, at once
     c2 = Commander(p)
-    for k in range(12):
-        c2.on_setpoint(k * 0.1)
+    c2.on_setpoint(1.1)
     assert c2.request_mode(1.15, OFFBOARD)[0] == Result.ACCEPTED
     assert c2.mode.custom_mode == 0x00060000
     assert c2.request_arm(1.15, True)[0] == Result.ACCEPTED
@@ -115,11 +118,24 @@ def test_offboard_needs_a_stream_then_failsafe_after_loss():
     assert c2.request_mode(3.0, Mode(1))[0] == Result.UNSUPPORTED
 
 
-def test_slow_stream_is_not_a_stream():
+def test_a_stale_setpoint_or_an_invalid_estimate_refuses_offboard():
     c = Commander(AutopilotParams())
-    for k in range(10):
-        c.on_setpoint(k * 0.6)  # 1.67 Hz < 2 Hz
-    assert c.request_mode(5.5, OFFBOARD)[0] == Result.TEMPORARILY_REJECTED
+    c.on_setpoint(0.0)
+    assert c.request_mode(1.0, OFFBOARD)[0] == Result.ACCEPTED  # exactly COM_OF_LOSS_T old
+    c.mode = LOITER
+    result, text = c.request_mode(1.01, OFFBOARD)
+    assert result == Result.TEMPORARILY_REJECTED and "no offboard setpoint" in text
+    # the estimate a position setpoint needs is invalid: refused, with the estimator's reason
+    c.estimate_ok = lambda flags: (not flags & OffboardFlags.POSITION, "no local position")
+    c.on_setpoint(2.0, OffboardFlags.POSITION)
+    result, text = c.request_mode(2.0, OFFBOARD)
+    assert result == Result.TEMPORARILY_REJECTED and text.endswith("no local position")
+    c.on_setpoint(2.1, OffboardFlags.VELOCITY)  # positive control: velocity needs no position
+    assert c.request_mode(2.1, OFFBOARD)[0] == Result.ACCEPTED
+
+
+def test_the_commander_boots_in_hold_as_px4():
+    assert Commander(AutopilotParams()).mode == LOITER  # UserModeIntention: AUTO_LOITER
 
 
 def test_rover_drive_follows_the_reference_velocity():

@@ -17,6 +17,19 @@ pytestmark = pytest.mark.timeout(120)
 TICKS = 120  # 2.4 s of sim time at 50 Hz
 
 
+def _nan_as_text(v):
+    if isinstance(v, float) and math.isnan(v):
+        return "nan"
+    if isinstance(v, (list, tuple)):
+        return tuple(_nan_as_text(x) for x in v)
+    return v
+
+
+def _fields(m) -> dict:
+    """A message's fields, NaN (what PX4 sends for "unknown") as "nan": equal runs compare equal."""
+    return {k: _nan_as_text(v) for k, v in m.to_dict().items()}
+
+
 def fly_lockstep(seed: int):
     """Run a lockstep sim against a scripted client; return per-tick telemetry of both links."""
     from tetherkite.sim.params import WorldParams
@@ -49,7 +62,7 @@ def fly_lockstep(seed: int):
                 continue
             if k > 0:
                 buckets[k] = [
-                    (s, m.get_type(), tuple(sorted(m.to_dict().items())))
+                    (s, m.get_type(), tuple(sorted(_fields(m).items())))
                     for s in (1, 2)
                     for m in pending[s]
                 ]

@@ -66,6 +66,11 @@ def test_mavproxy_sees_reads_arms_and_changes_mode(tmp_path):
         assert sim.drone.commander.armed
         # `mode LOITER` hits a MAVProxy 1.8 / pymavlink 2.4.50 bug for PX4 (the mode tuple is
         # sent as param1: "required argument is not a float"), so send what it would have sent
+        # The drone boots in AUTO.LOITER (PX4's boot mode): go to POSCTL and back
+        assert sim.drone.commander.mode.custom_mode == (4 << 16) | (3 << 24)
+        child.sendline("long DO_SET_MODE 1 3 0")
+        child.expect("Mode POSCTL")
+        assert sim.drone.commander.mode.custom_mode == 3 << 16
         child.sendline("long DO_SET_MODE 1 4 3")
         child.expect("Mode AUTO.LOITER")
         assert sim.drone.commander.mode.custom_mode == (4 << 16) | (3 << 24)

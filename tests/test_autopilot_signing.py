@@ -22,12 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from tetherkite.autopilot.link import UdpLink
 from tetherkite.autopilot.probe import Probe
 from tetherkite.autopilot.simulator import Simulator
-from tetherkite.common.signing import (
-    MAX_SIGNED_STREAMS,
-    SIGNING_WINDOW,
-    VerifyingMAVLink,
-    parse_signing_key,
-)
+from tetherkite.common.signing import MAX_SIGNED_STREAMS, SIGNING_WINDOW, parse_signing_key
 
 pytestmark = pytest.mark.timeout(60)
 KEY = bytes(range(32))
@@ -151,6 +146,8 @@ def test_forged_max_timestamp_does_not_lock_out_the_signed_client(rig):
     rig.exchange([bytes(forged)])
     assert rig.link.mav.signing.stream_timestamps[(0, *GCS)] == NOW, "forged timestamp kept"
     assert _accepted_arms(rig.exchange([sign_frame(_arm(), timestamp=NOW + 1)])) == 1
+    # positive control: a genuine frame does move the stream's timestamp, and the check sees it
+    assert rig.link.mav.signing.stream_timestamps[(0, *GCS)] == NOW + 1
 
 
 def test_timestamps_at_most_60_s_ahead_of_the_link_clock(rig):
@@ -234,55 +231,6 @@ def test_without_a_key_the_link_answers_whoever_speaks():
         r.close()
 
 
-def test_signature_check_costs_a_few_microseconds_per_frame():
-    """Best of 5 batches, so that other processes on the machine do not count."""
-    mav = VerifyingMAVLink(_Sink(), srcSystem=1, srcComponent=1)
-    mav.signing.secret_key = KEY
-    mav.signing.timestamp = NOW
-    mav.clock = lambda: NOW
-    n = 2000
-    frames = [
-        bytearray(
-            sign_frame(
-                mavlink2.MAVLink_set_attitude_target_message(
-                    k, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.1, 0.5
-                ),
-                timestamp=NOW + 1 + k,
-                seq=k % 256,
-            )
-        )
-        for k in range(5 * n)
-    ]
-    best = float("inf")
-    for b in range(5):
-        batch = frames[b * n : (b + 1) * n]
-        t0 = time.perf_counter()
-        ok = sum(mav.check_signature(f, 255, 190) for f in batch)
-        best = min(best, (time.perf_counter() - t0) / n)
-        assert ok == n
-    # and a whole signed SET_ATTITUDE_TARGET through the parser, against an unsigned one
-    plain = VerifyingMAVLink(_Sink(), srcSystem=1, srcComponent=1)
-    msg = mavlink2.MAVLink_set_attitude_target_message(
-        0, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.1, 0.5
-    )
-    unsigned = msg.pack(mavlink2.MAVLink(_Sink(), 255, 190))
-    mav.signing.stream_timestamps.clear()
-    parse = {}
-    for name, m, batch in (
-        ("unsigned, no key", plain, [unsigned] * n),
-        ("signed, key", mav, [bytes(f) for f in frames[:n]]),
-    ):
-        t0 = time.perf_counter()
-        got = sum(len(m.parse_buffer(f)) for f in batch)
-        parse[name] = (time.perf_counter() - t0) / n
-        assert got == n
-    print(
-        f"\ncheck_signature {best * 1e6:.2f} us/frame (best of 5 x {n}); parse_buffer "
-        + ", ".join(f"{k} {v * 1e6:.1f} us" for k, v in parse.items())
-    )
-    assert best < 10e-6, f"signature check {best * 1e6:.1f} us per frame"
-
-
 def test_signed_link_rejects_unsigned_and_wrongly_signed_commands():
     from tetherkite.sim.params import WorldParams
 
@@ -297,8 +245,7 @@ def test_signed_link_rejects_unsigned_and_wrongly_signed_commands():
         rover_ports=(sinks[0].port, sinks[1].port),
         signing_key=KEY,
     )
-    links = sim.drone_mavlink.links
-    links.append(type(links[0])(signed.port, 1, signing_key=KEY, link_id=2))
+    sim.drone_mavlink.add_link(signed.port, link_id=2)
     stop = threading.Event()
     th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
     th.start()

@@ -106,6 +106,8 @@ def fly(
     py = [sys.executable, "-m", "tetherkite"]
     signing = ["--signing-key", key] if key else []
     signing += ["--lockstep"] if lockstep else []
+    # in real time `tetherkite sim` runs until stopped unless told its end, as PX4 SITL does
+    ends = [] if lockstep else ["--duration", str(load_scenario(scenario_file).duration)]
     clock = SimClock(gcs_drone)
     clock.start()
     with (
@@ -129,7 +131,7 @@ def fly(
             py + ["sim", str(scenario_file), "--progress", "--truth-out",
                   str(run_dir / "truth.npz"),
                   "--drone-ports", f"{p_drone.listen_address[1]},{gcs_drone}",
-                  "--rover-ports", f"{p_rover.listen_address[1]},{gcs_rover}"] + signing,
+                  "--rover-ports", f"{p_rover.listen_address[1]},{gcs_rover}"] + signing + ends,
             stdout=subprocess.PIPE, stderr=sim_err, text=True, env=env,
         )  # fmt: skip
         killed_wall = None

@@ -97,11 +97,13 @@ class FuzzRig:
         return sum(lk.datagrams for lk in self.links)
 
     def listen(self) -> None:
-        """Count heartbeats reaching each probe (and keep their buffers from filling)."""
+        """Count heartbeats reaching each probe (and keep their buffers from filling: a recv(0)
+        returns about one datagram, the links send several per burst, so drain them)."""
         for i, probe in enumerate(self.probes):
-            for m in probe.recv(0.0):
-                if m.get_type() == "HEARTBEAT" and m.get_srcSystem() in (1, 2):
-                    self.heartbeats[i] += 1
+            while got := probe.recv(0.0):
+                for m in got:
+                    if m.get_type() == "HEARTBEAT" and m.get_srcSystem() in (1, 2):
+                        self.heartbeats[i] += 1
 
     def close(self) -> None:
         self.sim.close()
@@ -228,6 +230,9 @@ def test_fuzzed_inputs_change_nothing_and_valid_traffic_is_still_served(signed):
         expected = int(rig.sim.t) - 1
         assert min(rig.heartbeats) >= expected, rig.heartbeats
         _serve_valid_traffic(rig, key)
+        # positive control: the comparison that found nothing changed sees the valid arm
+        with pytest.raises(AssertionError, match=r"\[True, False\]"):
+            _assert_untouched(before, _vehicle_state(rig.sim))
         assert objects1 - objects0 < 1000, (objects0, objects1)
         # flat: < 8 bytes of live Python heap per input while traced, no object build-up, and
         # the process's peak RSS grew by less than 4 MiB over the second part of the run

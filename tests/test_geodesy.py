@@ -93,3 +93,14 @@ def test_altitude_is_ref_alt_minus_down():
 def test_rejects_a_reference_that_is_not_a_lat_lon():
     with pytest.raises(ValueError):
         MapProjection(123.0, 0.0)
+
+
+def test_the_scalar_telemetry_path_is_the_array_projection():
+    o = GeodeticOrigin(47.397742, 8.545594, 488.0)
+    rng = np.random.default_rng(3)
+    for n, e, d in [(0.0, 0.0, 0.0), *rng.uniform(-2000.0, 2000.0, (200, 3))]:
+        lat, lon, alt = o.to_global(n, e, d)
+        got = o.to_global_floats(float(n), float(e), float(d))
+        assert got[0] == pytest.approx(float(lat), abs=1e-12)
+        assert got[1] == pytest.approx(float(lon), abs=1e-12)
+        assert got[2] == float(alt)

@@ -2,8 +2,8 @@
 
 Each scenario is a full `tetherkite run` (without video: the check is about the criteria) in
 its own worker process, with its own free UDP ports, so runs never collide. With no scenario
-given it runs every packaged scenario except ``smoke`` (which exists for the tests). Exit code
-0 if all passed, 1 if any failed, 2 if a scenario file is bad (then nothing runs).
+given it runs every packaged scenario except those in ``NOT_CHECKED`` (each with its reason).
+Exit code 0 if all passed, 1 if any failed, 2 if a scenario file is bad (then nothing runs).
 """
 
 from __future__ import annotations
@@ -18,6 +18,14 @@ from pathlib import Path
 from typing import Any
 
 from tetherkite.app.scenario import ScenarioError, load_scenario, packaged_scenarios
+
+#: Packaged scenarios a bare ``tetherkite check`` leaves out, and why.
+NOT_CHECKED = {
+    "smoke": "exists for the tests",
+    # nothing flies it unless an external client (MAVSDK, QGroundControl) does: tetherkite's
+    # client flies attitude setpoints from the air and takes no drone off the ground
+    "ground-start": "flown by external clients only (the drone starts landed and disarmed)",
+}
 
 
 def _one(scenario_ref: str, run_dir: str) -> dict[str, Any]:
@@ -40,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="folder for the runs")
     ap.add_argument("--jobs", type=int, default=None, help="parallel runs (default: all cores)")
     args = ap.parse_args(argv)
-    refs = args.scenarios or [n for n in packaged_scenarios() if n != "smoke"]
+    refs = args.scenarios or [n for n in packaged_scenarios() if n not in NOT_CHECKED]
     try:
         loaded = [(ref, load_scenario(ref)) for ref in refs]
     except ScenarioError as err:

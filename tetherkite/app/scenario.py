@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.common.config_errors import WIND_KINDS, FieldError, ScenarioError, validate
+from tetherkite.common.geodesy import PX4_SITL_HOME, GeodeticOrigin
 from tetherkite.common.scenario_files import (
     DEFAULT_SCENARIO,
     packaged_scenarios,
@@ -54,11 +55,24 @@ class _Strict(BaseModel):
 
 class WorldSection(_Strict):
     """``[world]``: the physics step rate, gravity and air density (the rest of ``WorldParams``
-    is in the vehicle, tether, load-cell and wind tables)."""
+    is in the vehicle, tether, load-cell and wind tables), and ``origin``: the latitude,
+    longitude [deg] and altitude [m AMSL] of the world's (0, 0, 0), PX4 SITL's home by default,
+    about which both vehicles report global positions (PX4's MapProjection,
+    tetherkite.common.geodesy)."""
 
     physics_hz: float = Field(240.0, gt=0)
     gravity: float = Field(9.81, gt=0)
     air_density: float = Field(1.225, gt=0)  # kg/m^3, rho of the wind drag model
+    origin: tuple[float, float, float] = PX4_SITL_HOME
+
+    @model_validator(mode="after")
+    def _origin_on_earth(self) -> WorldSection:
+        lat, lon, alt = self.origin
+        if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0 and math.isfinite(alt)):
+            raise FieldError(
+                "origin", "must be [lat, lon, alt]: |lat| < 90, |lon| <= 180 deg", list(self.origin)
+            )
+        return self
 
 
 class Rates(_Strict):
@@ -168,6 +182,11 @@ class Scenario:
     @property
     def duration(self) -> float:
         return self.top.duration
+
+    @property
+    def origin(self) -> GeodeticOrigin:
+        """The geodetic point of the world's (0, 0, 0): ``[world] origin``."""
+        return GeodeticOrigin(*self.top.world.origin)
 
     @property
     def seed(self) -> int:

@@ -5,6 +5,12 @@
 
 The scenario is composed here, in the application layer (tetherkite.app.scenario), and handed to
 tetherkite.autopilot.simulator.Simulator as the typed models each layer owns.
+
+How long it runs: in real time until stopped (SIGINT / SIGTERM), whatever the scenario's
+``duration``, as PX4 SITL does (a ground station must not see the vehicle vanish); ``--duration``
+sets an end. In lockstep it ends at the scenario's ``duration`` (or ``--duration``): a lockstep
+run is a batch run whose client flies that long. The ground truth is recorded only with
+``--truth-out`` (it keeps every control tick: a sim left running would grow without bound).
 """
 
 from __future__ import annotations
@@ -45,8 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--rover-ports", default="14541,14551", help="OFFBOARD,GCS destination ports (GCS 0: none)"
     )
     p.add_argument("--bind", default="127.0.0.1", help="local address (loopback by default)")
-    p.add_argument("--truth-out", help="write truth.npz here at the end")
-    p.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
+    p.add_argument("--truth-out", help="record the ground truth, write truth.npz here at the end")
+    p.add_argument(
+        "--duration",
+        type=float,
+        help="sim seconds (default: real time runs until stopped, lockstep the scenario's)",
+    )
     p.add_argument("--progress", action="store_true", help="print progress t=.. rtf=.. lines")
     p.add_argument("--signing-key", help="MAVLink 2 signing key, 64 hex digits")
     return p
@@ -65,8 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         print(f"tetherkite sim: {err}", file=sys.stderr)
         return 2
-    duration = scenario.duration if args.duration is None else args.duration
-    if not duration > 0:
+    if args.duration is not None:
+        duration: float | None = args.duration
+    else:
+        duration = scenario.duration if args.lockstep else None  # None: until stopped
+    if duration is not None and not duration > 0:
         print(f"tetherkite sim: duration: expected > 0 s, got {duration}", file=sys.stderr)
         return 2
     sim = Simulator(
@@ -78,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
         rover_ports=_ports(args.rover_ports, "--rover-ports"),
         bind=args.bind,
         signing_key=key,
+        record_truth=bool(args.truth_out),
+        origin=scenario.origin,
     )
     stop = threading.Event()
 
@@ -89,18 +104,20 @@ def main(argv: list[str] | None = None) -> int:
     for kind, links in sim.listening().items():
         for host, port, dest in links:
             print(f"{kind}: udp {host}:{port} -> 127.0.0.1:{dest}", flush=True)
-    print(f"sim: {Path(str(path)).stem}, {clock}, {duration:g} s", flush=True)
+    length = "until stopped" if duration is None else f"{duration:g} s"
+    print(f"sim: {Path(str(path)).stem}, {clock}, {length}", flush=True)
     try:
         sim.run(duration, stop, progress=args.progress)
     finally:
         for s, h in old.items():
             signal.signal(s, h)
-        if args.truth_out and sim.truth is not None:
-            sim.truth.save(args.truth_out)
         print(
             f"sim: stopped at t={sim.t:.3f} s, lockstep timeouts {sim.lockstep_timeouts}, "
             f"invalid setpoints {sum(m.invalid_setpoints for m in sim.mavlink)}",
             flush=True,
         )
+        if args.truth_out and sim.truth is not None:
+            sim.truth.save(args.truth_out)
+            print(f"sim: truth written to {args.truth_out}", flush=True)
         sim.close()
     return 0
