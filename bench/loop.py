@@ -5,8 +5,8 @@ Both are measured in this one run, on the same scenario's world:
 - closed loop: `tetherkite sim --lockstep` and `tetherkite mission --lockstep` as two processes
   joined by MAVLink on loopback, timed from the moment the mission is up until the simulator has
   stepped through the whole scenario;
-- bare physics: the same `sim.world.World` stepped for the same sim time with constant rotor
-  speeds and no controllers, no MAVLink, no processes.
+- bare physics: the same `tetherkite.sim.world.World` stepped for the same sim time with constant
+  rotor speeds and no controllers, no MAVLink, no processes.
 
     python bench/loop.py [SCENARIO] [--repeat N]
 

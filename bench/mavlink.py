@@ -12,10 +12,15 @@
    `tetherkite sim --lockstep` process over the whole paper-fuzzy scenario (40 s of sim time,
    9,600 physics steps) flown by `tetherkite mission`, start-up included, and that run's wall
    time. Skipped with --no-closed-loop.
+4. Signing: the cost of the signature check of a signed link (``VerifyingMAVLink
+   .check_signature``, best of 5 batches of 2,000 SET_ATTITUDE_TARGET frames, so that other
+   processes on the machine do not count; target a few microseconds, < 10 us), and of parsing a
+   whole signed frame against an unsigned one.
 
     python bench/mavlink.py [--seconds S] [--sim-seconds S] [--no-closed-loop]
 
 Last line: JSON {"p99_setpoint_latency_ms": ..., "lockstep_overhead_ratio": ...,
+"check_signature_us": ..., "parse_signed_us": ..., "parse_unsigned_us": ...,
 "closed_loop_sim_cpu_s": ..., "closed_loop_wall_s": ...}.
 """
 
@@ -173,6 +178,60 @@ def lockstep_overhead(sim_seconds: float) -> dict:
     }
 
 
+class _Sink:
+    def write(self, _frame: bytes) -> None:
+        pass
+
+
+def signature_cost(n: int = 2000, batches: int = 5) -> dict:
+    """Seconds per frame of the signature check (best of ``batches``) and of ``parse_buffer``
+    on signed and unsigned SET_ATTITUDE_TARGET frames."""
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    from tetherkite.common.signing import VerifyingMAVLink, signing_clock
+
+    key, now = bytes(range(32)), signing_clock()
+    signer = mavlink2.MAVLink(_Sink(), srcSystem=255, srcComponent=190)
+    signer.signing.secret_key, signer.signing.sign_outgoing = key, True
+    signer.signing.link_id, signer.signing.timestamp = 0, now
+    msg = mavlink2.MAVLink_set_attitude_target_message(
+        0, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.1, 0.5
+    )
+    signed = [bytearray(msg.pack(signer)) for _ in range(batches * n)]  # timestamps increase
+    unsigned = bytes(msg.pack(mavlink2.MAVLink(_Sink(), srcSystem=255, srcComponent=190)))
+
+    def verifier(with_key: bool) -> VerifyingMAVLink:
+        mav = VerifyingMAVLink(_Sink(), srcSystem=1, srcComponent=1, clock=lambda: now)
+        if with_key:
+            mav.signing.secret_key, mav.signing.timestamp = key, now
+        return mav
+
+    mav = verifier(True)
+    best = math.inf
+    for b in range(batches):
+        batch = signed[b * n : (b + 1) * n]
+        t0 = time.perf_counter()
+        ok = sum(mav.check_signature(f, 255, 190) for f in batch)
+        best = min(best, (time.perf_counter() - t0) / n)
+        if ok != n:
+            raise SystemExit(f"signature check: {n - ok} of {n} genuine frames refused")
+    parse = {}
+    for name, m, frames in (
+        ("signed", verifier(True), [bytes(f) for f in signed[:n]]),
+        ("unsigned", verifier(False), [unsigned] * n),
+    ):
+        t0 = time.perf_counter()
+        got = sum(len(m.parse_buffer(f)) for f in frames)
+        parse[name] = (time.perf_counter() - t0) / n
+        if got != n:
+            raise SystemExit(f"parse_buffer ({name}): {got} of {n} frames parsed")
+    return {
+        "check_s": best,
+        "parse_signed_s": parse["signed"],
+        "parse_unsigned_s": parse["unsigned"],
+    }
+
+
 def closed_loop_cpu(scenario: str = "paper-fuzzy") -> dict:
     """CPU seconds of the lockstep simulator process over a whole scenario flown by the mission."""
     from tetherkite.app.run import free_udp_ports
@@ -223,9 +282,18 @@ def main(argv=None) -> int:
         f"MAVLink exchange {1e3 * ls['lockstep_s_per_sim_s']:.1f} ms per sim s "
         f"(timeouts {ls['timeouts']})"
     )
+    sig = signature_cost()
+    print(
+        f"signing: check_signature {sig['check_s'] * 1e6:.2f} us per frame (best of 5 x 2000; "
+        f"target < 10 us); parse_buffer signed {sig['parse_signed_s'] * 1e6:.1f} us, unsigned "
+        f"{sig['parse_unsigned_s'] * 1e6:.1f} us per frame"
+    )
     result = {
         "p99_setpoint_latency_ms": round(rt["p99_ms"], 3),
         "lockstep_overhead_ratio": round(ls["ratio"], 3),
+        "check_signature_us": round(sig["check_s"] * 1e6, 2),
+        "parse_signed_us": round(sig["parse_signed_s"] * 1e6, 1),
+        "parse_unsigned_us": round(sig["parse_unsigned_s"] * 1e6, 1),
     }
     if not args.no_closed_loop:
         cl = closed_loop_cpu()

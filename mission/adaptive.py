@@ -37,11 +37,6 @@ def velocity_error(drone_vel, drone_ref_vel) -> np.ndarray:
     return np.asarray(drone_vel, dtype=float) - np.asarray(drone_ref_vel, dtype=float)
 
 
-def equilibrium_tension(T_eq: float, alpha_eq: float) -> np.ndarray:
-    """T^eq in the heading frame as the force the drone exerts on the tether (Eq. 4-5)."""
-    return np.array([T_eq * math.cos(alpha_eq), 0.0, T_eq * math.sin(alpha_eq)])
-
-
 def desired_tension(T_eq_vec, m: float, k_o: float, rover_ref_acc, drone_acc) -> np.ndarray:
     """Eq. 21 around the equilibrium: T^d = T^eq + m k_o (d2r_ir/dt2 - d2r_o/dt2).
 

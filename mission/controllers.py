@@ -1,6 +1,7 @@
 """The ground-side controllers, each one `step()` per control tick (no sockets, no physics).
 
-Sign convention (DESIGN.md asks for it pinned; tests/test_controllers.py proves each step):
+Sign convention (README.md, "The control laws, frames and signs"; tests/test_controllers.py
+proves each step):
 
 * Forces are read in the drone's HEADING frame H: W turned by the drone's yaw psi about Z_W,
   x_H = nose, y_H = left. The drone flies with its nose pointing AWAY from the rover, so that a
@@ -18,7 +19,8 @@ Sign convention (DESIGN.md asks for it pinned; tests/test_controllers.py proves 
 * yaw_mode "rate" (the paper's experiment): yaw_rate = psi^f [rad/s]. "angle": psi^d = psi + psi^f.
   Eq. 12 reads psi^d = psi^f; the paper's drone stays near psi = 0, where the two agree, but with
   the forces read in H the output is a heading change relative to the current heading.
-* The adaptive controller's conventions (Eq. 17-22, 28-29) are in `mission.adaptive`.
+* The adaptive controller's conventions (Eq. 17-22, 28-29) are in
+  `tetherkite.mission.adaptive`.
 
 The collective thrust is the force of Eq. 7 with the drone's mass (the client normalises it).
 """
@@ -233,9 +235,10 @@ class AdaptiveController(_Base):
     """§5.2 with §3.2/§4: Eq. 20-22 estimate the wind, Eq. 17 forms u_o, Eq. 28-29 the attitude.
 
     With ``adaptive.k_t_phi > 0`` (past the paper) it also rolls to apply the lateral share of
-    Eq. 17's damping K_o s_o (`mission.adaptive.lateral_damping_roll`). The logged inputs are the
-    proportional laws' bracketed terms: in1_pitch = u_x + F_x^m,
-    in1_yaw = u_y - F_y^m (heading frame, see `mission.adaptive`); in2_* are the force rates.
+    Eq. 17's damping K_o s_o (`tetherkite.mission.adaptive.lateral_damping_roll`). The logged
+    inputs are the proportional laws' bracketed terms: in1_pitch = u_x + F_x^m,
+    in1_yaw = u_y - F_y^m (heading frame, see `tetherkite.mission.adaptive`); in2_* are the force
+    rates.
     """
 
     def __init__(self, cfg: ControllerConfig, drone_mass: float, g: float = 9.81):

@@ -3,9 +3,10 @@
 An explanation (EXPL, docs/interfaces.md) gives the input memberships as linguistic terms with
 degrees, the 5x5 rule activations laid out as Table 1, the strongest rules, the output term and
 the crisp value, and a sentence. The words follow the controllers' sign convention
-(`mission.controllers`): pitch input 1 = F_x^m - T_x^eq in the heading frame, negative when the
-tether pulls harder than at equilibrium; pitch input 2 = dF_x^m/dt, negative when the pull grows;
-yaw inputs = -F_y^m and -dF_y^m/dt, positive when the tether pulls (or swings) to the right.
+(`tetherkite.mission.controllers`): pitch input 1 = F_x^m - T_x^eq in the heading frame, negative
+when the tether pulls harder than at equilibrium; pitch input 2 = dF_x^m/dt, negative when the
+pull grows; yaw inputs = -F_y^m and -dF_y^m/dt, positive when the tether pulls (or swings) to the
+right.
 """
 
 from __future__ import annotations

@@ -113,7 +113,3 @@ class ForceEstimator:
         if t is not None and t > self.t_last:
             force = force + rate * (t - self.t_last)
         return force, rate
-
-    def rate_std(self) -> np.ndarray:
-        """Standard deviation of the rate estimate per axis, N/s."""
-        return np.sqrt(np.diag(self._kf.P)[1::2])

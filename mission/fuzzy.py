@@ -6,8 +6,9 @@ both inputs and the output, and the 25 rules of Table 1. The paper prints Table 
 says the yaw controller "is similar", so both axes use it.
 
 The sign of each input (which way is "positive") is the controllers' business
-(`mission.controllers`); this module only holds the rule base. `mission.fuzzy_compiled` turns
-these objects into a fast numpy evaluator; they stay the one definition.
+(`tetherkite.mission.controllers`); this module only holds the rule base.
+`tetherkite.mission.fuzzy_compiled` turns these objects into a fast numpy evaluator; they stay the
+one definition.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""A numpy evaluator compiled from the scikit-fuzzy objects of `mission.fuzzy` (issue 4, item 4).
+"""A numpy evaluator compiled from the scikit-fuzzy objects of `tetherkite.mission.fuzzy` (issue 4,
+item 4).
 
 It reads the antecedents' universes and sampled MFs and each rule's antecedent and consequent
 terms, so scikit-fuzzy stays the one definition, and repeats scikit-fuzzy 0.5.0's arithmetic:
@@ -193,10 +194,6 @@ class CompiledFuzzy:
         else:
             out = float(self.evaluate_batch([a], [b])[0])
         return FuzzyResult((a, b), mu1, mu2, firing, cuts, out)
-
-
-def compile_axis(axis: FuzzyAxis) -> CompiledFuzzy:
-    return CompiledFuzzy(axis)
 
 
 class _ScalarPath:

@@ -1,7 +1,8 @@
-"""The paper's Fig. 2 (membership functions) and Fig. 3 (control surface) as PNG files.
+"""The paper's Fig. 2 (membership functions) and Fig. 3 (control surface) as PNG files, pitch
+and yaw side by side (a run's ``fig12_memberships.png`` and ``fig13_surface.png``).
 
-Drawn from the same scikit-fuzzy objects the controllers compile (`mission.fuzzy`), the surface
-with the compiled evaluator. Headless (matplotlib Agg).
+Drawn from the same scikit-fuzzy objects the controllers compile (`tetherkite.mission.fuzzy`),
+the surface with the compiled evaluator. Headless (matplotlib Agg).
 """
 
 from __future__ import annotations
@@ -40,15 +41,6 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def plot_membership_functions(name: str, cfg: FuzzyAxisConfig, path: Path) -> Path:
-    """Fig. 2: the five Gaussian MFs of both inputs and the output of one axis."""
-    fig, axes = plt.subplots(3, 1, figsize=(7, 8), constrained_layout=True)
-    _draw_mfs(axes, name, cfg)
-    axes[1].set_ylabel("membership")
-    fig.suptitle(f"Membership functions of the {name} force-feedback controller (Fig. 2)")
-    return _save(fig, path)
-
-
 def control_surface(name: str, cfg: FuzzyAxisConfig, n: int = 41):
     """(X1, X2, Y) grids of the crisp output over both universes."""
     compiled = CompiledFuzzy(build_axis(name, cfg))
@@ -57,31 +49,6 @@ def control_surface(name: str, cfg: FuzzyAxisConfig, n: int = 41):
     g1, g2 = np.meshgrid(x1, x2)
     y = compiled.evaluate_batch(g1.ravel(), g2.ravel()).reshape(g1.shape)
     return g1, g2, y
-
-
-def plot_control_surface(name: str, cfg: FuzzyAxisConfig, path: Path, n: int = 41) -> Path:
-    """Fig. 3: the crisp output over input 1 x input 2."""
-    g1, g2, y = control_surface(name, cfg, n)
-    fig = plt.figure(figsize=(7, 5.5), constrained_layout=True)
-    ax = fig.add_subplot(projection="3d")
-    ax.plot_surface(g1, g2, y, cmap="viridis", linewidth=0, antialiased=True)
-    l1, l2, lo = LABELS[name]
-    ax.set_xlabel(l1)
-    ax.set_ylabel(l2)
-    ax.set_zlabel(lo)
-    ax.set_title(f"Control surface of the {name} controller (Fig. 3)")
-    return _save(fig, path)
-
-
-def write_fuzzy_figures(cfg: ControllerConfig, out_dir: Path) -> list[Path]:
-    """Fig. 2 and Fig. 3 for pitch and yaw into out_dir; returns the files written."""
-    out_dir = Path(out_dir)
-    files = []
-    for name in ("pitch", "yaw"):
-        axis_cfg = getattr(cfg, name)
-        files.append(plot_membership_functions(name, axis_cfg, out_dir / f"fuzzy_mf_{name}.png"))
-        files.append(plot_control_surface(name, axis_cfg, out_dir / f"fuzzy_surface_{name}.png"))
-    return files
 
 
 def _draw_mfs(axes, name: str, cfg: FuzzyAxisConfig) -> None:

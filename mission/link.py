@@ -84,10 +84,6 @@ class MavLink(MavlinkEndpoint):
         """Wall seconds since the peer's last valid frame (inf before the first)."""
         return time.monotonic() - self._peer_heard
 
-    @property
-    def local_port(self) -> int:
-        return self.local_address[1]
-
     def poll(self) -> list[mavlink.MAVLink_message]:
         out: list[mavlink.MAVLink_message] = []
         while True:

@@ -2,9 +2,10 @@
 
 It knows the vehicles only through MAVLink (PX4's offboard interface and a rover that streams its
 load cell as DEBUG_VECT "TETHER"), so it can fly PX4 SITL or a real vehicle unchanged. Its parts,
-one job each: ``mission.vehicles`` (links, who is who, PX4's take-control sequence with its
-commands and retries), ``mission.control_step`` (the force loop: telemetry in, setpoints out),
-``mission.setpoints`` (the MAVLink setpoint messages) and ``mission.runlog`` (the records).
+one job each: ``tetherkite.mission.vehicles`` (links, who is who, PX4's take-control sequence
+with its commands and retries), ``tetherkite.mission.control_step`` (the force loop: telemetry in,
+setpoints out), ``tetherkite.mission.setpoints`` (the MAVLink setpoint messages) and
+``tetherkite.mission.runlog`` (the records).
 
 Ticks: in lockstep a tick runs when the SYSTEM_TIME markers of both vehicles for the same
 time_boot_ms are in (docs/interfaces.md), and every setpoint carries that time_boot_ms; in real

@@ -157,8 +157,8 @@ class RunLog:
         self.explain = JsonlLog(os.path.join(log_dir, "explain.jsonl"))
 
     def write(self, t: float, drone, rover, out) -> None:
-        """One tick: ``drone``/``rover`` are the vehicles' states (mission.telemetry), ``out``
-        what the control step decided (mission.control_step.StepOutput)."""
+        """One tick: ``drone``/``rover`` are the vehicles' states (tetherkite.mission.telemetry),
+        ``out`` what the control step decided (tetherkite.mission.control_step.StepOutput)."""
         inputs, cmd, att = out.inputs, out.cmd, out.attitude
         lc = rover.last_sample
         lc_w = world_vector(lc.force_ned) if lc is not None else np.full(3, np.nan)

@@ -32,7 +32,6 @@ class VehicleState:
     # heartbeat
     base_mode: int = 0
     custom_mode: int = 0
-    heartbeats: int = 0
     # attitude, NED/FRD as MAVLink has it
     attitude_t: float = -math.inf
     roll: float = math.nan
@@ -66,10 +65,6 @@ class VehicleState:
     def mode(self) -> str:
         return Mode.from_custom_mode(self.custom_mode).name
 
-    @property
-    def main_mode(self) -> int:
-        return (self.custom_mode >> 16) & 0xFF
-
     def _fresh(self, last: float, now: float) -> bool:
         """True if `now` is newer than `last`; detects a vehicle restart (big jump back)."""
         if now > last:
@@ -93,7 +88,6 @@ class VehicleState:
         if kind == "HEARTBEAT":
             self.base_mode = msg.base_mode
             self.custom_mode = msg.custom_mode
-            self.heartbeats += 1
         elif kind == "ATTITUDE":
             t = msg.time_boot_ms / 1e3
             if self._fresh(self.attitude_t, t):

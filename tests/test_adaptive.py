@@ -12,17 +12,17 @@ from tetherkite.mission.control_config import AdaptiveConfig
 def test_eq18_eq21_eq17():
     s = adaptive.velocity_error([1.0, 0.5, 0.0], [0.8, 0.5, 0.0])
     assert np.allclose(s, [0.2, 0.0, 0.0])
-    t_eq = adaptive.equilibrium_tension(4.0, 1.22)
-    assert np.allclose(t_eq, [4 * math.cos(1.22), 0.0, 4 * math.sin(1.22)])
+    t_eq = np.array([4 * math.cos(1.22), 0.0, 4 * math.sin(1.22)])  # Eq. 4-5, heading frame
     t_d = adaptive.desired_tension(t_eq, 1.0, 2.0, [0.1, 0.0, 0.0], [0.3, 0.2, 0.0])
     assert np.allclose(t_d, t_eq + 2.0 * np.array([-0.2, -0.2, 0.0]))
-    # u_o = -F_w_hat + T^d - K_o s_o (the physical wind estimate, see mission.adaptive)
+    # u_o = -F_w_hat + T^d - K_o s_o (the physical wind estimate, see tetherkite.mission.adaptive)
     u = adaptive.control_input([6.0, 1.0, 0.0], t_d, [0.01, 0.01, 0.0], s)
     assert np.allclose(u, -np.array([6.0, 1.0, 0.0]) + t_d - np.array([0.002, 0.0, 0.0]))
 
 
 def test_eq28_29_signs_in_the_heading_frame():
-    t_eq = adaptive.equilibrium_tension(4.0, 1.22)
+    # T^eq as the force the drone exerts on the tether (Eq. 4-5), heading frame
+    t_eq = np.array([4 * math.cos(1.22), 0.0, 4 * math.sin(1.22)])
     f_eq = -t_eq  # tether force on the drone at equilibrium
     assert adaptive.proportional_attitude(t_eq, f_eq, 0.01, 0.01) == (0.0, 0.0)
     # pulled harder than at equilibrium: lean back (theta^f < 0), 0.01 rad per newton

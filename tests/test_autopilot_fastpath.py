@@ -13,13 +13,17 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.autopilot.attitude import AttitudeTarget, pd_axes
 from tetherkite.autopilot.drone import DroneControl, DronePhysics
-from tetherkite.autopilot.mixer import MIXER, mix_rotors
+from tetherkite.autopilot.mixer import mix_rotors
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.setpoints import parse_attitude_target
 from tetherkite.autopilot.streams import StreamScheduler
 from tetherkite.common import frames
 from tetherkite.common.px4_modes import OFFBOARD
 from tetherkite.sim.state import WorldState
+
+# Eq. 10's mixer as the matrix autopilot/mixer.py's docstring writes it: rotors 1..4 by the
+# (roll, pitch, yaw) deviation
+MIXER = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [0.0, 1.0, 1.0], [-1.0, 0.0, -1.0]])
 
 
 def test_float_pd_and_mixer_are_eq30_32_and_eq10():

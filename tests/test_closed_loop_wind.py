@@ -144,7 +144,7 @@ def test_lateral_damping_roll_opposes_the_drift():
         ctl = make_controller(cfg, 1.0, 9.81)
         left = np.array([-math.sin(psi), math.cos(psi), 0.0])  # y_H in W
         d = 5.2
-        # the tether at T^eq, pulling back along -x_H and down (mission.controllers)
+        # the tether at T^eq, pulling back along -x_H and down (tetherkite.mission.controllers)
         f_eq = from_heading(T_EQ * np.array([-math.cos(1.2217), 0.0, -math.sin(1.2217)]), psi)
         z = np.zeros(3)
         inp = ControlInputs(0.0, f_eq, z, np.array([0, 0, d]), 0.3 * left, psi, z, z, z, z)

@@ -2,9 +2,9 @@
 
 The last tests close the loop around a point-mass drone on a spring-damper tether to a fixed
 rover (Eq. 9 with the attitude tracked exactly): with Table 1 as printed and the heading-frame
-inputs of `mission.controllers`, the tension returns to T^eq and the nose turns away from the
-rover. That is the "negative feedback" DESIGN.md asks to prove; the full-physics proof over
-MAVLink is tests/test_closed_loop_fuzzy.py.
+inputs of `tetherkite.mission.controllers`, the tension returns to T^eq and the nose turns away
+from the rover. That is the "negative feedback" README.md ("The control laws, frames and signs")
+promises a proof of; the full-physics proof over MAVLink is tests/test_closed_loop_fuzzy.py.
 """
 
 import math

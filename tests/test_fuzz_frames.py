@@ -290,15 +290,18 @@ def test_intact_frames_carry_valid_crcs_and_the_drawn_fields():
 def test_broken_frames_are_refused_by_a_reference_parser():
     rng = np.random.default_rng(12)
     for kind in ("bad_crc", "bad_length", "unknown_flags"):
-        accepted = 0
+        accepted = intact = 0
         for _ in range(500):
             msg = random_message(rng)
             accepted += len(_parse(pack_message(msg, 1, 1, 0, kind, rng.bytes(16))))
+            intact += len(_parse(pack_message(msg, 1, 1, 0, "intact", bytes(16))))
         # a longer length byte can land on a shorter message's CRC by chance: rare, not never
         assert accepted <= (5 if kind == "bad_length" else 0), (kind, accepted)
+        assert intact == 500  # positive control: the same messages unbroken all parse
 
 
-def test_safe_frames_never_carry_an_order_for_our_vehicles():
+def _orders_for_our_vehicles(safe: bool) -> int:
+    """How many of 3000 bulk frames of the order messages parse as an order to our vehicles."""
     rng = np.random.default_rng(13)
     classes = [
         mavlink2.MAVLink_command_long_message,
@@ -307,7 +310,7 @@ def test_safe_frames_never_carry_an_order_for_our_vehicles():
         mavlink2.MAVLink_param_set_message,
     ]
     orders = 0
-    for data in bulk_inputs(rng, 3000, safe=True, classes=classes):
+    for data in bulk_inputs(rng, 3000, safe=safe, classes=classes):
         for m in _parse(data):
             if m.get_msgId() not in COMMAND_TYPES | RETARGET_TYPES:
                 continue  # random bytes may parse as an id pymavlink does not know
@@ -316,7 +319,12 @@ def test_safe_frames_never_carry_an_order_for_our_vehicles():
                 orders += ours and m.command in STATE_COMMANDS
             else:
                 orders += ours
-    assert orders == 0
+    return orders
+
+
+def test_safe_frames_never_carry_an_order_for_our_vehicles():
+    assert _orders_for_our_vehicles(safe=True) == 0
+    assert _orders_for_our_vehicles(safe=False) > 0  # positive control: the count sees them
 
 
 def test_bulk_is_deterministic_from_the_seed():

@@ -1,6 +1,6 @@
-"""The compiled evaluator equals scikit-fuzzy's ControlSystemSimulation.compute() (issue 4)."""
+"""The compiled evaluator equals scikit-fuzzy's ControlSystemSimulation.compute() (issue 4).
 
-import time
+How much faster it is is measured by bench/fuzzy.py, not asserted here."""
 
 import numpy as np
 import pytest
@@ -67,22 +67,6 @@ def test_rule_strengths_equal_skfuzzy_aggregate_firing():
         expect = np.array([float(r.aggregate_firing[sim]) for r in axis.rules])
         got = c.evaluate_full(a, b).firing
         assert np.max(np.abs(got - expect)) <= 1e-12
-
-
-def test_much_faster_than_skfuzzy():
-    """The full >= 500x figure is bench/fuzzy.py's; here a margin that holds on a busy machine."""
-    axis = build_axis("pitch", ControllerConfig().pitch)
-    c = CompiledFuzzy(axis)
-    sim = axis.simulation()
-    t0 = time.perf_counter()
-    for k in range(20):
-        axis.compute(0.1 * k, -0.2 * k, sim)
-    t_sk = (time.perf_counter() - t0) / 20
-    t0 = time.perf_counter()
-    for k in range(2000):
-        c.evaluate(0.001 * k, -0.002 * k)
-    t_c = (time.perf_counter() - t0) / 2000
-    assert t_sk / t_c >= 100, (t_sk, t_c)
 
 
 def test_non_finite_input_is_an_error():

@@ -9,12 +9,7 @@ from tetherkite.mission import explain as ex
 from tetherkite.mission.control_config import TERMS, ControllerConfig
 from tetherkite.mission.fuzzy import build_axis
 from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
-from tetherkite.mission.fuzzy_plots import (
-    control_surface,
-    plot_memberships,
-    plot_surface,
-    write_fuzzy_figures,
-)
+from tetherkite.mission.fuzzy_plots import control_surface, plot_memberships, plot_surface
 
 
 @pytest.fixture(scope="module")
@@ -88,11 +83,11 @@ def test_cli_reads_a_controller_table(tmp_path, capsys):
 
 
 def test_figures_2_and_3(tmp_path):
-    files = write_fuzzy_figures(ControllerConfig(), tmp_path)
-    assert len(files) == 4
     # the run folder's pair (tetherkite.app.plots calls these with the controller config)
-    files.append(plot_memberships(ControllerConfig(), tmp_path / "fig12_memberships.png"))
-    files.append(plot_surface(ControllerConfig(), tmp_path / "fig13_surface.png", n=11))
+    files = [
+        plot_memberships(ControllerConfig(), tmp_path / "fig12_memberships.png"),
+        plot_surface(ControllerConfig(), tmp_path / "fig13_surface.png", n=11),
+    ]
     for f in files:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
     g1, g2, y = control_surface("pitch", ControllerConfig().pitch, n=9)

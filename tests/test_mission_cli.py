@@ -9,6 +9,27 @@ import pytest
 from tetherkite.app.scenario import scenario_path
 
 
+@pytest.fixture(scope="module")
+def good_start(tmp_path_factory):
+    """Positive control for "writes nothing": with good options the same command does create
+    its log folder, at start, before any vehicle has been heard."""
+    logs = tmp_path_factory.mktemp("good") / "logs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tetherkite", "mission", "smoke", "--log-dir", str(logs)]
+        + ["--drone", "udpin:127.0.0.1:0", "--rover", "udpin:127.0.0.1:0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        started = proc.stdout.readline()  # printed once the links are open
+    finally:
+        proc.kill()
+        _, err = proc.communicate(timeout=30)
+    assert started.startswith("tetherkite mission: drone"), err
+    assert logs.is_dir()
+
+
 @pytest.mark.parametrize(
     "args, says",
     [
@@ -17,7 +38,7 @@ from tetherkite.app.scenario import scenario_path
         (["--signing-key", "abc"], "--signing-key: expected 64 hex digits"),
     ],
 )
-def test_bad_options_exit_2_and_write_nothing(tmp_path, args, says):
+def test_bad_options_exit_2_and_write_nothing(good_start, tmp_path, args, says):
     logs = tmp_path / "logs"
     proc = subprocess.run(
         [sys.executable, "-m", "tetherkite", "mission", "smoke", "--log-dir", str(logs), *args],
@@ -39,7 +60,7 @@ def test_bad_options_exit_2_and_write_nothing(tmp_path, args, says):
         ("[tether]", "[tethr]", "tethr: unknown key (not part of the schema)"),
     ],
 )
-def test_a_bad_scenario_names_file_and_field(tmp_path, old, new, says):
+def test_a_bad_scenario_names_file_and_field(good_start, tmp_path, old, new, says):
     """The client validates every table it reads (and the names of all tables, so a misspelt
     one is not silently ignored); the simulator's own tables are validated by `tetherkite sim`
     and `tetherkite run`, which load the simulator's models."""

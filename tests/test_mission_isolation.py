@@ -1,14 +1,13 @@
-"""The ground client reaches the vehicles through MAVLink only (DESIGN.md): the running mission
-process holds no module of the simulator, the vehicle firmware, the application or pybullet.
-This is what lets it fly PX4 unchanged. The process is asked, connected to real vehicles, which
-modules it has loaded (``--list-modules``); import lines are not grepped."""
+"""The ground client reaches the vehicles through MAVLink only (README.md, "Layers"): the running
+mission process holds no module of the simulator, the vehicle firmware, the application or
+pybullet. This is what lets it fly PX4 unchanged. The process is asked, connected to real
+vehicles, which modules it has loaded (``--list-modules``); import lines are not grepped."""
 
 import subprocess
 import sys
-import time
-from pathlib import Path
 
 import pytest
+from _wait import wait_until
 
 from tetherkite.app.run import free_udp_ports
 from tetherkite.app.scenario import load_scenario, packaged_scenarios
@@ -32,15 +31,6 @@ def forbidden(modules: list[str]) -> list[str]:
     ]
 
 
-def _wait_for(path: Path, procs, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while not path.exists():
-        for p in procs:
-            assert p.poll() is None, f"{p.args[3]} exited with {p.returncode}"
-        assert time.monotonic() < deadline, f"{path.name} never appeared"
-        time.sleep(0.1)
-
-
 def test_the_connected_mission_process_holds_no_simulator_module(tmp_path):
     drone, rover = free_udp_ports(2)
     listing = tmp_path / "modules.txt"
@@ -58,7 +48,18 @@ def test_the_connected_mission_process_holds_no_simulator_module(tmp_path):
         text=True,
     )
     try:
-        _wait_for(listing, (sim, mission), timeout=60)
+        wait_until(
+            lambda: listing.exists() or any(p.poll() is not None for p in (sim, mission)),
+            60.0,
+            "the module listing",
+            every=0.1,
+        )
+        exited = [
+            f"{p.args[3]} exited with {p.returncode}"
+            for p in (sim, mission)
+            if p.poll() is not None
+        ]
+        assert listing.exists(), exited
     finally:
         for p in (sim, mission):
             p.kill()

@@ -3,9 +3,12 @@
 import socket
 import time
 
+from _wait import wait_until
 from pymavlink.dialects.v20 import common as mavlink
 
 from tetherkite.mission.link import MavLink
+
+KEY = bytes(range(32))
 
 
 def _vehicle(key=None, sysid=1):
@@ -24,29 +27,31 @@ def _heartbeat(mav):
     return mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(mav)
 
 
-def _poll(link, timeout=1.0):
-    end, out = time.monotonic() + timeout, []
-    while time.monotonic() < end and not out:
-        out = link.poll()
-        time.sleep(0.01)
+def _exchange(link, sock, frame: bytes) -> list[str]:
+    """Send one datagram from ``sock`` and return the types of the messages the link accepts,
+    once it has read that datagram (so an empty list means refused, not "not arrived yet")."""
+    read, out = link.datagrams, []
+
+    def arrived():
+        out.extend(m.get_type() for m in link.poll())
+        return link.datagrams > read
+
+    sock.sendto(frame, link.local_address)
+    wait_until(arrived, 2.0, "the datagram read by the link")
     return out
 
 
 def test_a_forged_future_timestamp_does_not_lock_out_the_signed_vehicle():
-    key = bytes(range(32))
-    link = MavLink("udpin:127.0.0.1:0", signing_key=key)
-    dest = ("127.0.0.1", link.local_port)
-    mav, sock = _vehicle(key)
+    link = MavLink("udpin:127.0.0.1:0", signing_key=KEY)
+    mav, sock = _vehicle(KEY)
     try:
-        sock.sendto(_heartbeat(mav), dest)
-        assert [m.get_type() for m in _poll(link)] == ["HEARTBEAT"]
+        assert _exchange(link, sock, _heartbeat(mav)) == ["HEARTBEAT"]
         # the same stream's next frame with the timestamp pushed to 2^48 - 1: signature wrong
         forged = bytearray(_heartbeat(mav))
         forged[-12:-6] = (2**48 - 1).to_bytes(6, "little")
-        sock.sendto(bytes(forged), dest)
-        assert _poll(link, 0.3) == []
-        sock.sendto(_heartbeat(mav), dest)  # genuine, an ordinary timestamp
-        assert [m.get_type() for m in _poll(link)] == ["HEARTBEAT"]
+        assert _exchange(link, sock, bytes(forged)) == []
+        # genuine, an ordinary timestamp
+        assert _exchange(link, sock, _heartbeat(mav)) == ["HEARTBEAT"]
         assert len(link.mav.signing.stream_timestamps) == 1
     finally:
         sock.close()
@@ -54,11 +59,13 @@ def test_a_forged_future_timestamp_does_not_lock_out_the_signed_vehicle():
 
 
 def test_unsigned_telemetry_is_refused_when_a_key_is_set():
-    link = MavLink("udpin:127.0.0.1:0", signing_key=bytes(32))
+    link = MavLink("udpin:127.0.0.1:0", signing_key=KEY)
     mav, sock = _vehicle(None)
+    signed_mav, _ = _vehicle(KEY)
     try:
-        sock.sendto(_heartbeat(mav), ("127.0.0.1", link.local_port))
-        assert _poll(link, 0.3) == []
+        assert _exchange(link, sock, _heartbeat(mav)) == []
+        # positive control: the same heartbeat signed with the key is taken
+        assert _exchange(link, sock, _heartbeat(signed_mav)) == ["HEARTBEAT"]
     finally:
         sock.close()
         link.close()
@@ -66,14 +73,12 @@ def test_unsigned_telemetry_is_refused_when_a_key_is_set():
 
 def test_a_stranger_cannot_take_the_link_while_the_vehicle_is_alive():
     link = MavLink("udpin:127.0.0.1:0")
-    dest = ("127.0.0.1", link.local_port)
     (mav, vehicle), (smav, stranger) = _vehicle(), _vehicle(sysid=1)
     try:
-        vehicle.sendto(_heartbeat(mav), dest)
-        assert len(_poll(link)) == 1
-        stranger.sendto(_heartbeat(smav), dest)
-        assert _poll(link, 0.3) == [] and link.foreign == 1
+        assert _exchange(link, vehicle, _heartbeat(mav)) == ["HEARTBEAT"]
+        assert _exchange(link, stranger, _heartbeat(smav)) == [] and link.foreign == 1
         assert link.peer == vehicle.getsockname()
+        assert _exchange(link, vehicle, _heartbeat(mav)) == ["HEARTBEAT"]  # still the vehicle's
     finally:
         vehicle.close()
         stranger.close()
@@ -82,14 +87,10 @@ def test_a_stranger_cannot_take_the_link_while_the_vehicle_is_alive():
 
 def test_a_truncated_datagram_does_not_swallow_the_next_one():
     link = MavLink("udpin:127.0.0.1:0")
-    dest = ("127.0.0.1", link.local_port)
     mav, sock = _vehicle()
     try:
-        sock.sendto(_heartbeat(mav)[:7], dest)  # a frame cut short
-        time.sleep(0.05)
-        assert link.poll() == []
-        sock.sendto(_heartbeat(mav), dest)
-        assert [m.get_type() for m in _poll(link)] == ["HEARTBEAT"]
+        assert _exchange(link, sock, _heartbeat(mav)[:7]) == []  # a frame cut short
+        assert _exchange(link, sock, _heartbeat(mav)) == ["HEARTBEAT"]
     finally:
         sock.close()
         link.close()

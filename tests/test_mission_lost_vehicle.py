@@ -6,6 +6,8 @@ import subprocess
 import sys
 import time
 
+from _wait import wait_until
+
 from tetherkite.app.run import free_udp_ports
 
 
@@ -26,14 +28,13 @@ def test_client_exits_when_the_vehicles_fall_silent(tmp_path):
     )
     try:
         # flying: rows are being written
-        deadline = time.monotonic() + 60
         log = tmp_path / "log.csv"
-        while time.monotonic() < deadline:
-            if log.exists() and len(log.read_text().splitlines()) > 100:
-                break
-            time.sleep(0.2)
-        else:
-            raise AssertionError("the mission never flew")
+        wait_until(
+            lambda: log.exists() and len(log.read_text().splitlines()) > 100,
+            60.0,
+            "the mission flying (100 rows in log.csv)",
+            every=0.2,
+        )
         sim.send_signal(signal.SIGKILL)
         killed = time.monotonic()
         _, err = mission.communicate(timeout=30)

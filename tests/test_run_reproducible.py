@@ -28,5 +28,10 @@ def test_same_scenario_twice_gives_identical_truth_and_log(tmp_path):
     assert a.files == b.files and len(a["t"]) > 200
     for key in a.files:
         assert np.array_equal(a[key], b[key], equal_nan=True), key
-    assert (runs[0] / "log.csv").read_bytes() == (runs[1] / "log.csv").read_bytes()
+    logs = [(r / "log.csv").read_bytes() for r in runs]
+    assert logs[0] == logs[1] and len(logs[0].splitlines()) > 200
     assert (runs[0] / "explain.jsonl").read_bytes() == (runs[1] / "explain.jsonl").read_bytes()
+    # positive control: the two really are separate runs, and comparing bytes does see a
+    # difference where there is one (the telemetry log stamps each frame with the wall clock)
+    tlogs = [(r / "telemetry.tlog").read_bytes() for r in runs]
+    assert tlogs[0] and tlogs[0] != tlogs[1]

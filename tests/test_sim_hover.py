@@ -1,4 +1,5 @@
-"""The paper's hover equilibrium (Eq. 4-8) and the sign conventions of DESIGN.md."""
+"""The paper's hover equilibrium (Eq. 4-8) and the sign conventions of docs/interfaces.md
+("Frames") and README.md ("The control laws, frames and signs")."""
 
 from __future__ import annotations
 

@@ -16,7 +16,10 @@ BAD = [
     ({"drone": {"mass": -0.5}}, "drone.mass"),
     ({"tether": {"length": 0.0}}, "tether.length"),
     ({"tether": {"segments": 0}}, "tether.segments"),
-    ({"tether": {"segments": 41}}, "tether.segments"),  # one multibody holds 40 (sim.tether)
+    (
+        {"tether": {"segments": 41}},
+        "tether.segments",
+    ),  # one multibody holds 40 (tetherkite.sim.tether)
     ({"tether": {"stiffness": float("nan")}}, "tether.stiffness"),
     ({"loadcell": {"bias": [0.0, float("nan"), 0.0]}}, "loadcell.bias.1"),
     ({"wind": [{"kind": "hurricane", "force": [1, 0, 0]}]}, "wind.0"),
@@ -35,11 +38,21 @@ def test_bad_parameter_names_its_field(data, field):
     )
 
 
+def _connected() -> list[int]:
+    return [i for i in range(64) if p.isConnected(i)]
+
+
 def test_world_rejects_bad_parameters_before_connecting():
-    before = [i for i in range(64) if p.isConnected(i)]
+    before = _connected()
     with pytest.raises(ParamsError, match=r"tether\.segments: .*, got 0"):
         World({"tether": {"segments": 0}})
-    assert [i for i in range(64) if p.isConnected(i)] == before  # nothing was simulated
+    assert _connected() == before  # nothing was simulated
+    # positive control: a good World does connect, and the check sees it
+    w = World({"tether": {"segments": 1}})
+    try:
+        assert _connected() == sorted([*before, w.cid])
+    finally:
+        w.close()
 
 
 def test_unknown_wind_kind_lists_the_kinds():
@@ -58,6 +71,12 @@ def test_defaults_are_the_papers():
     assert cf["mass"] == pytest.approx(0.027)
 
 
+def _loads_pybullet(module: str) -> bool:
+    code = f"import sys, {module}; print('pybullet' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return out.stdout.strip() == "True"
+
+
 def test_params_module_loads_without_pybullet():
-    code = "import sys, sim.params; assert 'pybullet' not in sys.modules, 'pybullet loaded'"
-    subprocess.run([sys.executable, "-c", code], check=True)
+    assert not _loads_pybullet("tetherkite.sim.params")
+    assert _loads_pybullet("tetherkite.sim.world")  # positive control: the check sees it

@@ -7,8 +7,8 @@
   actual roll, pitch, yaw (right).
 - ``fig9_wind_estimate.png``: the adaptive estimate F_w_hat against the true wind force (only
   when the controller has an estimator).
-- ``fig12_memberships.png`` / ``fig13_surface.png``: drawn by ``mission.fuzzy_plots`` when the
-  controller is fuzzy and that module is present.
+- ``fig12_memberships.png`` / ``fig13_surface.png``: drawn by ``tetherkite.mission.fuzzy_plots``
+  when the controller is fuzzy.
 
 Truth (``truth.npz``) is drawn as "actual", the mission's log (``log.csv``) as what the
 controller saw and commanded.
@@ -16,8 +16,6 @@ controller saw and commanded.
 
 from __future__ import annotations
 
-import importlib
-import inspect
 import math
 from pathlib import Path
 from typing import Any
@@ -177,36 +175,18 @@ def fig9_wind_estimate(scenario: Scenario, truth, log, path: Path) -> Path | Non
 
 
 def fuzzy_figures(scenario: Scenario, out_dir: Path) -> list[Path]:
-    """Membership functions (Fig. 12) and control surface (Fig. 13), by ``mission.fuzzy_plots``.
-
-    That module belongs to the controller; its functions are called with whatever of
-    (controller config, output path) they accept, so this stays loosely coupled.
-    """
+    """Membership functions (Fig. 12) and control surface (Fig. 13) of a fuzzy controller, drawn
+    by ``tetherkite.mission.fuzzy_plots`` from the run's controller config."""
     ctrl = scenario.mission.controller
-    if "fuzzy" not in str(getattr(ctrl, "kind", "")):
+    if "fuzzy" not in ctrl.kind:
         return []
-    try:
-        module = importlib.import_module("tetherkite.mission.fuzzy_plots")
-    except ImportError:
-        return []
-    made = []
-    for func_name, file in (
-        ("plot_memberships", "fig12_memberships.png"),
-        ("plot_surface", "fig13_surface.png"),
-    ):
-        func = getattr(module, func_name, None)
-        if func is None:
-            continue
-        path = out_dir / file
-        params = inspect.signature(func).parameters
-        args = [ctrl, path] if len(params) >= 2 else [path]
-        result = func(*args)
-        if hasattr(result, "savefig"):
-            result.savefig(path, dpi=DPI)
-            plt.close(result)
-        if path.is_file():
-            made.append(path)
-    return made
+    # imported here: scikit-fuzzy is loaded only for the figures of a fuzzy controller
+    from tetherkite.mission.fuzzy_plots import plot_memberships, plot_surface
+
+    return [
+        plot_memberships(ctrl, out_dir / "fig12_memberships.png"),
+        plot_surface(ctrl, out_dir / "fig13_surface.png"),
+    ]
 
 
 def make_all(scenario: Scenario, run_dir: str | Path) -> list[Path]:

@@ -150,9 +150,8 @@ class UdpProxy:
         self.source_address: tuple[str, int] | None = None  # the sim's latest address
         self._listen_sock = udp_socket(listen[0], listen[1], rcvbuf=_RCVBUF)
         self._forward_sock = udp_socket(self._listen_sock.getsockname()[0], 0, rcvbuf=_RCVBUF)
-        # kept so that the addresses can still be reported after stop() closed the sockets
+        # kept so that the address can still be reported after stop() closed the sockets
         self._listen_addr = self._listen_sock.getsockname()
-        self._relay_addr = self._forward_sock.getsockname()
         self._queue: list[_Pending] = []
         self._order = itertools.count()
         self._arrivals = {d: itertools.count() for d in DIRECTIONS}
@@ -167,11 +166,6 @@ class UdpProxy:
     def listen_address(self) -> tuple[str, int]:
         """Where the sim must send (the bound address, useful when port 0 was asked for)."""
         return self._listen_addr
-
-    @property
-    def relay_address(self) -> tuple[str, int]:
-        """The proxy's own address as the client sees it (the source of forwarded datagrams)."""
-        return self._relay_addr
 
     def snapshot(self) -> dict[str, dict[str, int]]:
         """A consistent copy of both directions' counters."""
