@@ -20,20 +20,14 @@ BAD = Path(__file__).parent / "data" / "bad_scenarios"
 
 
 @pytest.mark.parametrize("name", ["tether-negative-stiffness", "unknown-top-key", "not-toml"])
-def test_run_exits_2_on_a_bad_file_and_writes_nothing(tmp_path, capsys, name):
+def test_run_exits_2_on_a_bad_file_and_writes_nothing(smoke_run, tmp_path, capsys, name):
     out = tmp_path / "run"
     assert run.main([str(BAD / f"{name}.toml"), "--out", str(out), "--no-progress"]) == 2
     assert not out.exists()
     err = capsys.readouterr().err
     assert f"{BAD / name}.toml: " in err
-
-
-def test_check_exits_2_on_a_bad_file_and_runs_nothing(tmp_path, capsys):
-    out = tmp_path / "check"
-    bad = str(BAD / "control-rate-zero.toml")
-    assert check.main(["smoke", bad, "--out", str(out)]) == 2
-    assert not out.exists()
-    assert "rates.control_hz: must be > 0, got 0" in capsys.readouterr().err
+    # positive control: a good scenario's run, asked the same way, writes its --out
+    assert (smoke_run[0] / "summary.json").is_file()
 
 
 def test_run_refuses_a_folder_with_files(tmp_path):
@@ -65,6 +59,7 @@ def test_commands_follow_the_interface_contract(tmp_path):
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
+    """One real `tetherkite run smoke` (video included) for the tests of its run folder."""
     out = tmp_path_factory.mktemp("e2e") / "smoke"
     cmd = [sys.executable, "-m", "tetherkite", "run", "smoke", "--out", str(out),
            "--video-size", "160x120", "--video-fps", "5", "--no-progress"]  # fmt: skip
@@ -75,7 +70,7 @@ def smoke_run(tmp_path_factory):
 def test_run_folder_holds_every_artifact(smoke_run):
     out, proc = smoke_run
     for name in ("scenario.toml", "telemetry.tlog", "log.csv", "explain.jsonl", "truth.npz",
-                 "summary.json", "video.mp4", "video.webm"):  # fmt: skip
+                 "summary.json", "video.mp4", "poster.png"):  # fmt: skip
         assert (out / name).is_file(), f"{name} missing; stderr: {proc.stderr[-2000:]}"
     assert {"fig5_tension_angle.png", "fig6_controller.png", "fig7_positions_attitudes.png"} <= {
         p.name for p in (out / "plots").glob("*.png")
@@ -120,7 +115,8 @@ def test_videos_decode_with_the_expected_frame_count_and_size(smoke_run):
     with np.load(out / "truth.npz") as truth:
         t = truth["t"]
     expected = video.frame_count(float(t[-1] - t[0]), 5)
-    for name in ("video.mp4", "video.webm"):
+    assert not (out / "video.webm").exists()  # WebM only with --webm
+    for name in ("video.mp4",):
         cap = cv2.VideoCapture(str(out / name))
         n, shape = 0, None
         while True:
@@ -132,9 +128,27 @@ def test_videos_decode_with_the_expected_frame_count_and_size(smoke_run):
         assert shape == (120, 160, 3), name
 
 
-def test_check_runs_in_parallel_and_its_exit_code_follows_the_criteria(tmp_path):
+def test_check_exits_2_on_a_bad_file_else_its_exit_code_follows_the_criteria(tmp_path, capsys):
     out = tmp_path / "check"
+    bad = str(BAD / "control-rate-zero.toml")
+    assert check.main(["smoke", bad, "--out", str(out)]) == 2
+    assert not out.exists()
+    assert "rates.control_hz: must be > 0, got 0" in capsys.readouterr().err
+    # positive control, and the good case: without the bad file the same check runs and writes
     rc = check.main(["smoke", "--out", str(out)])
     (summary_file,) = out.glob("*/summary.json")
     summary = json.loads(summary_file.read_text())
     assert rc == (0 if summary["passed"] else 1)
+
+
+def test_run_refuses_a_scenario_whose_drone_starts_on_the_ground(tmp_path):
+    """`ground-start` is flown by external clients; tetherkite's own client only takes over a
+    drone already in the air, so `tetherkite run` says so instead of flying an hour of nothing."""
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-m", "tetherkite", "run", "ground-start", "--out", str(out)],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert "autopilot.start_airborne: must be true for tetherkite run" in proc.stderr
+    assert not out.exists()

@@ -63,7 +63,7 @@ COMMANDS: dict[str, tuple[Callable[[], Main], str]] = {
     "sim": (_sim, "the simulator with both vehicles' MAVLink autopilots"),
     "mission": (_mission, "the ground-side offboard MAVLink client"),
     "explain": (_explain, "explain the fuzzy controller's decision for given inputs"),
-    "video": (_video, "render a recorded run folder to MP4 and WebM, headless"),
+    "video": (_video, "render a recorded run folder to an H.264 MP4 (WebM on request), headless"),
     "proxy": (_proxy, "a UDP impairment proxy: loss, delay, jitter, duplication"),
 }
 

@@ -179,6 +179,7 @@ def execute(
     video_size: tuple[int, int] = (640, 480),
     video_fps: float = 25.0,
     workers: int | None = None,
+    webm: bool = False,
 ) -> dict[str, Any]:
     """Run a loaded scenario into ``run_dir``; returns the summary (with timings added)."""
     from tetherkite.app import criteria, plots
@@ -197,10 +198,11 @@ def execute(
         if video:
             from tetherkite.app.video import render_video
 
-            render_video(
+            rendered = render_video(
                 run_dir, width=video_size[0], height=video_size[1], fps=video_fps,
-                workers=workers, progress=progress,
+                workers=workers, progress=progress, webm=webm,
             )  # fmt: skip
+            summary["video_s"] = round(rendered.seconds, 2)
     summary["processes"] = {k: info[k] for k in ("sim_rc", "mission_rc")}
     summary["problems"] = problems
     summary["wall_s"] = round(info["wall_s"], 2)
@@ -225,7 +227,10 @@ def print_summary(summary: dict[str, Any], run_dir: Path) -> None:
     for p in summary.get("problems", []):
         console.print(f"[red]problem:[/] {p}")
     verdict = "[green]PASSED[/]" if summary["passed"] else "[red]FAILED[/]"
-    console.print(f"{verdict} in {summary.get('wall_s', 0):.1f} s of wall time")
+    times = f"simulation {summary.get('wall_s', 0):.1f} s"
+    if "video_s" in summary:
+        times += f", video {summary['video_s']:.1f} s"
+    console.print(f"{verdict} ({times} of wall time)")
 
 
 def _fmt(v: Any) -> str:
@@ -245,8 +250,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--video", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--video-size", default="640x480", help="WIDTHxHEIGHT of the video")
     ap.add_argument("--video-fps", type=float, default=25.0)
+    ap.add_argument("--webm", action="store_true", help="also write video.webm (VP9)")
     ap.add_argument(
-        "--workers", type=int, default=None, help="video render workers (default: cores - 1)"
+        "--workers", type=int, default=None, help="video render workers (default: one per core)"
     )
     ap.add_argument("--no-progress", action="store_true")
     return ap
@@ -267,6 +273,16 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, ValueError) as err:
         print(err, file=sys.stderr)
         return 2
+    if not scenario.autopilot.start_airborne:
+        # tetherkite's client takes over a drone already flying on its tether; a drone on the
+        # ground waits for an external client (MAVSDK, QGroundControl) to take off
+        print(
+            f"{scenario.file}: autopilot.start_airborne: must be true for tetherkite run (the "
+            "drone starts on the ground: fly it with `tetherkite sim` and your own client), "
+            "got false",
+            file=sys.stderr,
+        )
+        return 2
     run_dir = args.out if args.out is not None else default_run_dir(scenario)
     if run_dir.exists() and any(run_dir.iterdir()):
         print(
@@ -278,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         summary = execute(
             scenario, run_dir, video=args.video, progress=not args.no_progress,
-            video_size=size, video_fps=args.video_fps, workers=args.workers,
+            video_size=size, video_fps=args.video_fps, workers=args.workers, webm=args.webm,
         )  # fmt: skip
     except KeyboardInterrupt:
         print("interrupted: both processes stopped", file=sys.stderr)

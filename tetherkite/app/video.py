@@ -1,32 +1,45 @@
-"""`tetherkite video RUN_DIR`: render a recorded run headless to ``video.mp4`` and ``video.webm``.
+"""`tetherkite video RUN_DIR`: render a recorded run headless to ``video.mp4`` (H.264) and
+``poster.png``, and to ``video.webm`` (VP9) on request.
 
 The frames are rebuilt from ``truth.npz`` (the simulator's state at every control tick) and
-``explain.jsonl`` (the fuzzy decisions, for the HUD), not from a live simulation, so a run can
-be rendered again at another size or frame rate. Frames are rendered in parallel worker
-processes, each with its own pybullet client (``tetherkite.app.video_scene``), over ordered chunks
-of frames; the parent only encodes. MP4 is ``mp4v`` (the opencv wheel has no H.264); WebM is
-VP9 when the wheel's FFmpeg can write it, VP8 otherwise (a note says so).
+``explain.jsonl`` (the fuzzy decisions, for the HUD), not from a live simulation, so a run can be
+rendered again at another size or frame rate. Frames are rendered in worker processes, each with
+its own pybullet client (``tetherkite.app.video_scene``), over ordered chunks of frames; a worker
+draws the HUD and converts its frame to I420 (yuv420p, half the bytes of BGR to ship), and the
+parent only feeds the encoder. The MP4 is written by PyAV's libx264 (no system ffmpeg) with
+``+faststart`` so the index (``moov``) precedes the data and a browser can play it from the first
+bytes; the encoder runs in a thread of its own, as PyAV releases the GIL while encoding.
+
+The native libraries' chatter (EGL/GL banners of pybullet's plugin, Mesa) goes to
+``render.log`` in the output folder, not to the user's terminal.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import multiprocessing as mp
 import os
+import queue
 import sys
-import tempfile
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
-CHUNK = 6  # frames per task: small enough to keep both cores busy to the end
+CHUNK = 8  # frames per task: small enough to keep both cores busy to the end
+TRAIL_S = 4.0  # s of the drone's path drawn behind it, fading
+PATH_POINTS = 240  # the rover's whole path, decimated to at most this many points
+WIND_ARROW_M_PER_N = 0.25  # the wind arrow in the scene: 0.25 m per newton on the drone
+H264_OPTIONS = {"preset": "veryfast", "crf": "23"}
+VP9_OPTIONS = {"deadline": "realtime", "cpu-used": "8", "row-mt": "1", "b": "0", "crf": "34"}
 
 
 @dataclass
@@ -39,7 +52,7 @@ class VideoResult:
     size: tuple[int, int]
     workers: int
     renderer: str
-    webm_codec: str
+    codec: str
     seconds: float
     notes: list[str] = field(default_factory=list)
 
@@ -51,24 +64,6 @@ class VideoResult:
 def frame_count(duration: float, fps: float) -> int:
     """Frames for a recording of ``duration`` seconds: one at t = 0 and one every 1/fps after."""
     return int(math.floor(duration * fps + 1e-9)) + 1
-
-
-_VP9: bool | None = None
-
-
-def vp9_available() -> bool:
-    """Whether this opencv build writes VP9 WebM (checked once by writing a tiny file)."""
-    global _VP9
-    if _VP9 is None:
-        with tempfile.TemporaryDirectory() as tmp:
-            path = os.path.join(tmp, "probe.webm")
-            writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"VP90"), 10, (64, 48))
-            ok = writer.isOpened()
-            if ok:
-                writer.write(np.zeros((48, 64, 3), np.uint8))
-            writer.release()
-            _VP9 = ok and os.path.getsize(path) > 0
-    return _VP9
 
 
 # ---------------------------------------------------------------------------------------------
@@ -88,14 +83,14 @@ def _load_explain(path: Path) -> tuple[np.ndarray, list[Any]]:
 
 
 def _run_settings(run_dir: Path, truth: dict[str, np.ndarray]) -> dict[str, Any]:
-    """T_eq, alpha_eq, the tension band and the drone variant from the run's scenario.toml."""
+    """T_eq, alpha_eq, the tension band and the rover's goal from the run's scenario.toml."""
     from tetherkite.app.criteria import tension
 
     fallback = {
         "t_eq": float(np.median(tension(truth))) or 1.0,
         "alpha_eq": math.radians(70.0),
         "band": None,
-        "variant": "paper",
+        "goal": None,
         "notes": [],
     }
     file = run_dir / "scenario.toml"
@@ -106,19 +101,31 @@ def _run_settings(run_dir: Path, truth: dict[str, np.ndarray]) -> dict[str, Any]
 
     s = load_scenario(file)
     ctrl = s.mission.controller
+    path = s.mission.path
     return {
         "t_eq": float(ctrl.T_eq),
         "alpha_eq": float(ctrl.alpha_eq),
         "band": s.expect.tension_band,
-        "variant": s.world.drone.variant,
+        "goal": tuple(map(float, path.goal)) if path.kind in ("goal", "line") else None,
         "notes": [],
     }
 
 
-def build_frames(run_dir: Path, fps: float) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Per-frame poses, camera and HUD data, and the scene's settings."""
+def _pixels(px: np.ndarray, front: np.ndarray) -> list[list[int]] | None:
+    """Pixel polyline for cv2, or None when a point is behind the camera."""
+    if not front.all():
+        return None
+    return np.round(px).astype(int).tolist()
+
+
+def build_frames(
+    run_dir: Path, fps: float, width: int = 640, height: int = 480
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Per-frame poses, camera, overlays and HUD data, and the scene's settings."""
     from tetherkite.app import criteria
-    from tetherkite.app.video_scene import chase_cameras
+
+    with quiet_native(None):  # importing pybullet prints its build-time banner from C
+        from tetherkite.app.video_scene import chase_camera, perspective, project
 
     truth = criteria.load_truth(run_dir / "truth.npz")
     t = np.asarray(truth["t"], dtype=float)
@@ -132,27 +139,44 @@ def build_frames(run_dir: Path, fps: float) -> tuple[list[dict[str, Any]], dict[
     points = np.asarray(truth["tether_points"], dtype=float)
     seg = np.asarray(truth.get("tether_segment_tension", np.zeros((len(t), 0))), dtype=float)
     lengths = np.linalg.norm(np.diff(points, axis=1), axis=2)
-    cams = chase_cameras(truth["rover_pos"][idx], truth["drone_pos"][idx])
+    rover, drone = np.asarray(truth["rover_pos"], float), np.asarray(truth["drone_pos"], float)
+    wind = np.asarray(truth["wind_force"], dtype=float)
+    shot = chase_camera(rover[idx], drone[idx], points[idx], width, height)
+    proj = perspective(width, height)
+    step = max(1, len(t) // PATH_POINTS)
+    path = np.c_[rover[::step, :2], np.full(len(rover[::step]), 0.004)]
     frames = []
     for k, i in enumerate(idx):
         decision = None
         if len(ex_t):
             j = int(np.clip(np.searchsorted(ex_t, t[i] + 1e-9) - 1, 0, len(ex_t) - 1))
             decision = ex[j]
+        view = shot.views[k]
+        trail = drone[idx[max(0, k - int(TRAIL_S * fps)) : k + 1]]
+        tpx, tfront = project(trail, view, proj, width, height)
+        ppx, pfront = project(path, view, proj, width, height)
+        arrow = np.stack([drone[i], drone[i] + WIND_ARROW_M_PER_N * wind[i]])
+        apx, afront = project(arrow, view, proj, width, height)
         frames.append(
             {
-                "rover_pos": truth["rover_pos"][i].tolist(),
+                "rover_pos": rover[i].tolist(),
                 "rover_quat": truth["rover_quat"][i].tolist(),
-                "drone_pos": truth["drone_pos"][i].tolist(),
+                "drone_pos": drone[i].tolist(),
                 "drone_quat": truth["drone_quat"][i].tolist(),
                 "points": points[i].tolist(),
                 "seg_tension": seg[i].tolist() if seg.ndim == 2 else [],
-                "camera": cams[k],
+                "view": view,
+                "levels": (int(shot.drone_level[k]), int(shot.rover_level[k])),
+                "overlay": {
+                    "trail": np.round(tpx[tfront]).astype(int).tolist(),
+                    "path": _pixels(ppx, pfront),
+                    "wind": _pixels(apx, afront) if np.linalg.norm(wind[i]) > 0.05 else None,
+                },
                 "hud": {
                     "t": float(t[i] - t[0]),
                     "tension": float(tension[i]),
                     "alpha": float(alpha[i]),
-                    "wind": (float(truth["wind_force"][i, 0]), float(truth["wind_force"][i, 1])),
+                    "wind": (float(wind[i, 0]), float(wind[i, 1])),
                     "activation": (decision or {}).get("activation"),
                     "sentence": (decision or {}).get("sentence", ""),
                 },
@@ -162,7 +186,7 @@ def build_frames(run_dir: Path, fps: float) -> tuple[list[dict[str, Any]], dict[
         "segments": points.shape[1] - 1,
         # capsules as long as the longest stretch seen: overlapping, never gapped
         "segment_length": float(lengths.max()) if lengths.size else 0.1,
-        "variant": settings["variant"],
+        "goal": settings["goal"],
         "t_eq": settings["t_eq"],
         "alpha_eq": settings["alpha_eq"],
         "band": settings["band"],
@@ -179,24 +203,48 @@ _SCENE = None
 _CONF: dict[str, Any] = {}
 
 
-def _init_worker(scene_conf: dict[str, Any], width: int, height: int, quiet: bool = False) -> None:
-    global _SCENE, _CONF
-    from tetherkite.app.video_scene import Scene
+@contextlib.contextmanager
+def quiet_native(log: Path | None):
+    """Point the C-level stdout and stderr (fds 1 and 2) at ``log`` (or /dev/null) meanwhile:
+    pybullet's EGL plugin and Mesa print their banners there, under Python's nose."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    target = os.open(str(log) if log else os.devnull, os.O_WRONLY | os.O_CREAT | os.O_APPEND)
+    try:
+        os.dup2(target, 1)
+        os.dup2(target, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, target):
+            os.close(fd)
 
-    if quiet:
-        # pybullet's C code prints its EGL banner on fd 1; keep the parent's terminal clean
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
-        os.close(devnull)
+
+def _init_worker(scene_conf: dict[str, Any], width: int, height: int, log: str | None) -> None:
+    """Build this worker process's scene. Its C-level stdout and stderr go to ``log`` for good
+    (pybullet prints at import, the EGL plugin when it loads, Mesa at the first frames), so the
+    parent's terminal keeps only the progress bar; Python errors still reach the parent, pickled
+    by the executor."""
+    global _SCENE, _CONF
+    fd = os.open(log or os.devnull, os.O_WRONLY | os.O_CREAT | os.O_APPEND)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+    from tetherkite.app.video_scene import Scene
 
     _CONF = scene_conf
     _SCENE = Scene(
-        scene_conf["segments"], scene_conf["segment_length"], width, height, scene_conf["variant"]
+        scene_conf["segments"], scene_conf["segment_length"], width, height, scene_conf["goal"]
     )
 
 
 def _render_chunk(chunk: list[dict[str, Any]]) -> tuple[list[bytes], str]:
-    from tetherkite.app.video_hud import HudData, draw
+    """Render, overlay, HUD and convert to I420: the bytes of each frame, ready to encode."""
+    import cv2
+
+    from tetherkite.app.video_hud import HudData, draw, draw_overlay
 
     out = []
     for f in chunk:
@@ -208,53 +256,77 @@ def _render_chunk(chunk: list[dict[str, Any]]) -> tuple[list[bytes], str]:
             f["points"],
             f["seg_tension"],
             _CONF["t_eq"],
+            f["levels"],
         )
-        rgb = _SCENE.render(f["camera"])
-        bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        bgr = _SCENE.frame(f["view"])
+        draw_overlay(bgr, **f["overlay"])
         hud = HudData(
             t_eq=_CONF["t_eq"], band=_CONF["band"], alpha_eq=_CONF["alpha_eq"], **f["hud"]
         )
-        out.append(draw(bgr, hud).tobytes())
+        draw(bgr, hud)
+        out.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2YUV_I420).tobytes())
     return out, _SCENE.renderer_name
 
 
-def _encode(path: str, fourcc: str, fps: float, size: tuple[int, int], frames) -> None:
-    """Encoder process: write the raw BGR frames that arrive on ``frames`` until ``None``."""
-    w = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*fourcc), fps, size)
-    if not w.isOpened():
-        raise SystemExit(f"{path}: cv2.VideoWriter could not open {fourcc}")
-    width, height = size
-    try:
-        while (raw := frames.get()) is not None:
-            w.write(np.frombuffer(raw, np.uint8).reshape(height, width, 3))
-    finally:
-        w.release()
+class AvWriter:
+    """One PyAV output file fed from a bounded queue by a thread of its own: the encoder
+    (libx264, libvpx-vp9) releases the GIL, so encoding overlaps the parent's other work."""
 
+    def __init__(
+        self,
+        path: Path,
+        codec: str,
+        fps: float,
+        size: tuple[int, int],
+        options: dict[str, str],
+        container_options: dict[str, str] | None = None,
+    ):
+        import av
 
-class _ProcessWriter:
-    """A cv2.VideoWriter in a process of its own, fed through a bounded queue.
+        self.path, self.size = path, size
+        self.container = av.open(str(path), "w", options=container_options or {})
+        self.stream = self.container.add_stream(codec, rate=Fraction(fps).limit_denominator(1001))
+        self.stream.width, self.stream.height = size
+        self.stream.pix_fmt = "yuv420p"
+        self.stream.options = dict(options)
+        self.queue: queue.Queue = queue.Queue(maxsize=32)
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name=f"encode {path.name}", daemon=True)
+        self.thread.start()
 
-    VP9 costs about 40 ms a 640x480 frame here, as much as rendering it: encoding the WebM beside
-    the rendering instead of after it in the same process nearly halves the video's wall time."""
+    def _run(self) -> None:
+        import av
 
-    def __init__(self, path: Path, fourcc: str, fps: float, size: tuple[int, int]):
-        ctx = mp.get_context("spawn")
-        self.path = path
-        self.queue = ctx.Queue(maxsize=16)
-        self.proc = ctx.Process(
-            target=_encode, args=(str(path), fourcc, fps, size, self.queue), daemon=True
-        )
-        self.proc.start()
+        w, h = self.size
+        k = 0
+        try:
+            while (raw := self.queue.get()) is not None:
+                if self.error is not None:
+                    continue  # drain so the producer never blocks
+                yuv = np.frombuffer(raw, np.uint8).reshape(h * 3 // 2, w)
+                frame = av.VideoFrame.from_ndarray(yuv, format="yuv420p")
+                frame.pts = k
+                k += 1
+                self.container.mux(self.stream.encode(frame))
+            if self.error is None:
+                self.container.mux(self.stream.encode(None))  # flush the encoder
+        except BaseException as err:  # reported by close() in the parent's thread
+            self.error = err
+            while self.queue.get() is not None:
+                pass
 
-    def write(self, img: np.ndarray) -> None:
-        self.queue.put(img.tobytes())
+    def write(self, raw: bytes) -> None:
+        if self.error is not None:
+            raise RuntimeError(f"{self.path}: encoding failed: {self.error}") from self.error
+        self.queue.put(raw)
 
-    def release(self) -> None:
-        if self.proc.is_alive():
+    def close(self) -> None:
+        if self.thread.is_alive():
             self.queue.put(None)
-        self.proc.join(timeout=600)
-        if self.proc.exitcode != 0:
-            raise RuntimeError(f"{self.path}: the encoder process failed ({self.proc.exitcode})")
+            self.thread.join()
+        self.container.close()
+        if self.error is not None:
+            raise RuntimeError(f"{self.path}: encoding failed: {self.error}") from self.error
 
 
 def render_video(
@@ -267,76 +339,82 @@ def render_video(
     workers: int | None = None,
     progress: bool = True,
     write: bool = True,
+    webm: bool = False,
 ) -> VideoResult:
-    """Render ``run_dir`` to ``video.mp4`` and ``video.webm`` in ``out_dir`` (default run_dir).
+    """Render ``run_dir`` to ``video.mp4`` (and ``video.webm`` if ``webm``) and ``poster.png`` in
+    ``out_dir`` (default run_dir).
 
     ``write=False`` renders without encoding (used by the benchmark to time rendering alone).
     """
+    import cv2
+
     run_dir = Path(run_dir)
     out = Path(out_dir) if out_dir is not None else run_dir
     if width < 64 or height < 48 or width % 2 or height % 2:
         raise ValueError(f"size: expected even width >= 64 and height >= 48, got {width}x{height}")
     if not fps > 0:
         raise ValueError(f"fps: expected > 0, got {fps}")
-    # default: one core for the WebM encoder, the others render (measured on 2 cores: 8.9 frames/s
-    # with one renderer, 7.6 with two fighting the encoder for the cores)
-    workers = max(1, int(workers or (os.cpu_count() or 2) - 1))
-    frames, scene = build_frames(run_dir, fps)
+    # default: every core renders; encoding H.264 is about 6 ms a frame, in the parent's thread
+    workers = max(1, int(workers or os.cpu_count() or 2))
+    frames, scene = build_frames(run_dir, fps, width, height)
     notes = list(scene["notes"])
-    codec = "VP90" if vp9_available() else "VP80"
-    if codec == "VP80":
-        notes.append("this opencv build cannot write VP9: video.webm is VP8")
+    out.mkdir(parents=True, exist_ok=True)
+    log = out / "render.log"
     writers, files = [], []
     if write:
-        out.mkdir(parents=True, exist_ok=True)
-        path = out / "video.mp4"
-        w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
-        if not w.isOpened():
-            raise RuntimeError(f"{path}: cv2.VideoWriter could not open mp4v")
-        writers.append(w)
-        files.append(path)
-        writers.append(_ProcessWriter(out / "video.webm", codec, fps, (width, height)))
-        files.append(out / "video.webm")
+        writers.append(
+            AvWriter(
+                out / "video.mp4", "libx264", fps, (width, height), H264_OPTIONS,
+                {"movflags": "+faststart"},
+            )
+        )  # fmt: skip
+        if webm:
+            writers.append(
+                AvWriter(out / "video.webm", "libvpx-vp9", fps, (width, height), VP9_OPTIONS)
+            )
+        files = [w.path for w in writers] + [out / "poster.png"]
+    poster_at = len(frames) // 2  # the middle of the mission: both vehicles under way
+    poster = None
     chunks = [frames[i : i + CHUNK] for i in range(0, len(frames), CHUNK)]
     started = time.perf_counter()
     renderer = "?"
     pool = None
     bar = _progress(progress, len(frames))
+    done = 0
     try:
-        if workers == 1:
-            _init_worker(scene, width, height)
-            results = map(_render_chunk, chunks)
-            pool = None
-        else:
-            # spawn: a fresh interpreter per worker, no pybullet state inherited; an executor
-            # (not mp.Pool) so a worker that dies raises BrokenProcessPool instead of hanging
-            pool = ProcessPoolExecutor(
-                workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                initargs=(scene, width, height, True),
-            )  # fmt: skip
-            results = pool.map(_render_chunk, chunks)
+        # workers, even just one: the parent never loads GL, so its terminal stays clean. spawn:
+        # a fresh interpreter per worker, no pybullet state inherited; an executor (not mp.Pool)
+        # so a worker that dies raises BrokenProcessPool instead of hanging
+        pool = ProcessPoolExecutor(
+            workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+            initargs=(scene, width, height, str(log)),
+        )  # fmt: skip
+        results = pool.map(_render_chunk, chunks)
         for images, used in results:
             renderer = used
             for raw in images:
-                img = np.frombuffer(raw, np.uint8).reshape(height, width, 3)
+                if done == poster_at:
+                    poster = raw
                 for w in writers:
-                    w.write(img)
+                    w.write(raw)
+                done += 1
             if bar is not None:
                 bar[0].advance(bar[1], len(images))
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-        if workers == 1 and _SCENE is not None:
-            _SCENE.close()
         if bar is not None:
             bar[0].stop()
         for w in writers:
-            w.release()
+            w.close()
+    if write and poster is not None:
+        yuv = np.frombuffer(poster, np.uint8).reshape(height * 3 // 2, width)
+        cv2.imwrite(str(out / "poster.png"), cv2.cvtColor(yuv, cv2.COLOR_YUV2BGR_I420))
     seconds = time.perf_counter() - started
     if renderer == "tiny":
         notes.append("eglRenderer did not load: frames drawn with ER_TINY_RENDERER")
     return VideoResult(
-        files, len(frames), fps, (width, height), workers, renderer, codec, seconds, notes
+        files, len(frames), fps, (width, height), workers, renderer, "h264", seconds, notes
     )
 
 
@@ -363,18 +441,29 @@ def _progress(enabled: bool, total: int):
     return bar, task
 
 
+def parse_size(text: str) -> tuple[int, int]:
+    """``"640x480"`` -> (640, 480)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(
+            f"--video-size: expected WIDTHxHEIGHT such as 640x480, got {text!r}"
+        ) from None
+    return w, h
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tetherkite video", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help="a run folder holding truth.npz")
-    parser.add_argument("--width", type=int, default=640)
-    parser.add_argument("--height", type=int, default=480)
+    parser.add_argument("--video-size", default="640x480", help="WIDTHxHEIGHT, e.g. 1280x720")
     parser.add_argument("--fps", type=float, default=25.0)
     parser.add_argument(
         "--workers",
         type=int,
         default=None,
-        help="default: cores - 1 (the WebM encoder has its own)",
+        help="render processes (default: one per core)",
     )
+    parser.add_argument("--webm", action="store_true", help="also write video.webm (VP9)")
     parser.add_argument("--out", type=Path, default=None, help="folder for the videos")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
@@ -385,11 +474,13 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     try:
+        width, height = parse_size(args.video_size)
         result = render_video(
             args.run_dir,
             out_dir=args.out,
-            width=args.width,
-            height=args.height,
+            width=width,
+            height=height,
+            webm=args.webm,
             fps=args.fps,
             workers=args.workers,
             progress=not args.no_progress,

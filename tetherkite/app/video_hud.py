@@ -17,7 +17,7 @@ import numpy as np
 
 TERMS = ("NL", "NM", "Z", "PM", "PL")
 FONT = cv2.FONT_HERSHEY_SIMPLEX
-WHITE, BLACK = (255, 255, 255), (0, 0, 0)
+WHITE = (255, 255, 255)
 
 
 @dataclass(frozen=True)
@@ -121,3 +121,42 @@ def _grid(img, act: np.ndarray, x: int, y: int, cell: int, s: float) -> None:
             colour = tuple(int(c) for c in (40 + 215 * v, 40 + 215 * v, 40 + 180 * v))
             x0, y0 = x + label + j * cell, y + i * cell
             cv2.rectangle(img, (x0, y0), (x0 + cell - 2, y0 + cell - 2), colour, -1)
+
+
+TRAIL_NEW = np.array((0, 230, 255), float)  # BGR: the trail's newest end, amber
+TRAIL_OLD = np.array((120, 150, 140), float)  # and its oldest, near the ground's colour
+
+
+def draw_overlay(
+    img: np.ndarray,
+    trail: list[list[int]] | None = None,
+    path: list[list[int]] | None = None,
+    wind: list[list[int]] | None = None,
+) -> np.ndarray:
+    """Scene overlays from projected 3-D points (pixels): the rover's path on the ground (thin,
+    white), the drone's recent path fading from amber into the ground, and the wind on the drone
+    as an arrow from the drone along the force."""
+    k = img.shape[0] / 480.0
+    if path is not None and len(path) > 1:
+        cv2.polylines(
+            img, [np.asarray(path, np.int32)], False, (235, 235, 235), max(1, int(k)), cv2.LINE_AA
+        )
+    if trail is not None and len(trail) > 1:
+        pts = np.asarray(trail, np.int32)
+        n = len(pts) - 1
+        for i in range(n):  # oldest first, so the newest segments are on top
+            a = (i + 1) / n
+            colour = tuple(int(c) for c in TRAIL_OLD + a * (TRAIL_NEW - TRAIL_OLD))
+            thick = max(1, int(round((1 + 2 * a) * k)))
+            cv2.line(img, tuple(pts[i]), tuple(pts[i + 1]), colour, thick, cv2.LINE_AA)
+    if wind is not None:
+        cv2.arrowedLine(
+            img,
+            tuple(wind[0]),
+            tuple(wind[1]),
+            (255, 120, 0),
+            max(2, int(3 * k)),
+            cv2.LINE_AA,
+            tipLength=0.25,
+        )
+    return img
