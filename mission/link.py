@@ -113,8 +113,11 @@ class MavLink(MavlinkEndpoint):
                 out.extend(msgs)
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
-        # msg.pack, not mav.send: the sequence number stays 0, as this client has always sent it
-        self.write(msg.pack(self.mav))
+        frame = msg.pack(self.mav)
+        # each frame its own sequence number, as mav.send would give it: PX4 counts lost
+        # frames by the gaps (a constant 0 would read as heavy loss)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.write(frame)
 
     def write(self, frame: bytes) -> None:
         """Log the frame, then send it to the peer; a udpin end cannot speak before its peer

@@ -94,3 +94,22 @@ def test_a_truncated_datagram_does_not_swallow_the_next_one():
     finally:
         sock.close()
         link.close()
+
+
+def test_each_frame_the_client_sends_has_the_next_sequence_number():
+    """PX4 counts lost frames by gaps in MAVLink's sequence numbers: the client numbers its
+    frames 0, 1, 2, ... (wrapping at 256), as any MAVLink sender must."""
+    mav, sock = _vehicle()
+    link = MavLink(f"udpout:127.0.0.1:{sock.getsockname()[1]}", 255, 190)
+    try:
+        sock.settimeout(2.0)
+        parser = mavlink.MAVLink(None)
+        seqs = []
+        for _ in range(258):
+            link.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+            (msg,) = parser.parse_buffer(sock.recv(512))
+            seqs.append(msg.get_seq())
+        assert seqs == [i % 256 for i in range(258)]
+    finally:
+        link.close()
+        sock.close()
