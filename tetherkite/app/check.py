@@ -4,6 +4,7 @@ Each scenario is a full `tetherkite run` (without video: the check is about the 
 its own worker process, with its own free UDP ports, so runs never collide. With no scenario
 given it runs every packaged scenario except those in ``NOT_CHECKED`` (each with its reason).
 Exit code 0 if all passed, 1 if any failed, 2 if a scenario file is bad (then nothing runs).
+Each run folder gets its report.html; ``index.html`` in the check's folder links them all.
 """
 
 from __future__ import annotations
@@ -72,7 +73,25 @@ def main(argv: list[str] | None = None) -> int:
             r = results[name]
             print(f"{'pass' if r['passed'] else 'FAIL'}  {name}  ({r['wall_s']} s)", flush=True)
     _table(loaded, results, root)
+    _index(loaded, results, root)
     return 0 if all(r["passed"] for r in results.values()) else 1
+
+
+def _failed(r: dict[str, Any]) -> list[str]:
+    return [c["name"] for c in r.get("criteria", []) if not c["passed"]] + r.get("problems", [])
+
+
+def _index(loaded, results: dict[str, dict[str, Any]], root: Path) -> None:
+    """``index.html`` in the check's folder: each run with pass/fail, linking its report.html."""
+    from tetherkite.app.report import write_index
+
+    runs = []
+    for _, s in loaded:
+        r = results[s.name]
+        runs.append(
+            {"name": s.name, "passed": r["passed"], "run_dir": r["run_dir"], "failed": _failed(r)}
+        )
+    print(f"index: {write_index(root, runs)}")
 
 
 def _table(loaded, results: dict[str, dict[str, Any]], root: Path) -> None:

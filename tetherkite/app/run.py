@@ -209,6 +209,9 @@ def execute(
     if problems:
         summary["passed"] = False
     criteria.write_summary(run_dir, summary)
+    from tetherkite.app.report import write_report
+
+    write_report(run_dir)  # report.html: reads the summary, plots and video just written
     return summary
 
 
@@ -217,8 +220,10 @@ def print_summary(summary: dict[str, Any], run_dir: Path) -> None:
     from rich.table import Table
 
     table = Table(title=f"{summary['scenario']}  ->  {run_dir}")
-    for col in ("criterion", "value", "limit", "result", "note"):
-        table.add_column(col)
+    # at 80 columns only the note wraps: a value broken over two lines misreads as two numbers
+    for col in ("criterion", "value", "limit", "result"):
+        table.add_column(col, no_wrap=True)
+    table.add_column("note", overflow="fold", ratio=1, min_width=8)
     for c in summary["criteria"]:
         mark = "[green]pass[/]" if c["passed"] else "[red]FAIL[/]"
         table.add_row(c["name"], _fmt(c["value"]), _fmt(c["limit"]), mark, c.get("note", ""))
