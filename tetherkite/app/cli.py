@@ -26,6 +26,12 @@ def _check() -> Main:
     return main
 
 
+def _sweep() -> Main:
+    from tetherkite.app.sweep import main
+
+    return main
+
+
 def _sim() -> Main:
     from tetherkite.app.sim_cli import main
 
@@ -50,6 +56,12 @@ def _video() -> Main:
     return main
 
 
+def _report() -> Main:
+    from tetherkite.app.report import main
+
+    return main
+
+
 def _proxy() -> Main:
     from tetherkite.app.proxy import main
 
@@ -60,10 +72,12 @@ def _proxy() -> Main:
 COMMANDS: dict[str, tuple[Callable[[], Main], str]] = {
     "run": (_run, "run a scenario: sim + mission in lockstep, write a run folder"),
     "check": (_check, "run many scenarios in parallel and print a pass/fail table"),
+    "sweep": (_sweep, "run a scenario over axes of its fields on Dask: results table and maps"),
     "sim": (_sim, "the simulator with both vehicles' MAVLink autopilots"),
     "mission": (_mission, "the ground-side offboard MAVLink client"),
     "explain": (_explain, "explain the fuzzy controller's decision for given inputs"),
     "video": (_video, "render a recorded run folder to an H.264 MP4 (WebM on request), headless"),
+    "report": (_report, "rebuild a run folder's report.html (criteria, plots, video, rules)"),
     "proxy": (_proxy, "a UDP impairment proxy: loss, delay, jitter, duplication"),
 }
 
