@@ -22,11 +22,11 @@ import time
 from pathlib import Path
 
 import pytest
+from _browser import chromium
 
 from tetherkite.app import report, run
+from tetherkite.app.criteria import format_value
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
 FPS = 25.0
 TIMELINE_JS = """const out = {frame: +document.getElementById('timeline').dataset.frame, grids: {},
   sentences: {}};
@@ -55,32 +55,7 @@ def _tetherkite(*args: str, **env: str) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def browser():
-    for path, package in ((CHROMIUM, "chromium"), (DRIVER, "chromium-driver")):
-        if not Path(path).is_file():
-            pytest.fail(
-                f"{path}: expected Debian's {package} for the browser test, got no such file; "
-                f"install it: apt-get install -y chromium chromium-driver (.ci/run does)"
-            )
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for arg in (
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-dev-shm-usage",
-        "--autoplay-policy=no-user-gesture-required",
-        "--allow-file-access-from-files",
-    ):
-        opts.add_argument(arg)  # fmt: skip
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
-    try:
-        yield driver
-    finally:
-        driver.quit()
+    yield from chromium()
 
 
 @pytest.fixture(scope="module")
@@ -161,8 +136,8 @@ def _table_problems(text: str, criteria: list[dict], width: int) -> list[str]:
     problems = [f"{len(x)} > {width}: {x!r}" for x in lines if len(x) > width]
     for c in criteria:
         row = [x for x in lines if f" {c['name']} " in x]
-        if not row or f" {run._fmt(c['value'])} " not in row[0]:
-            problems.append(f"{c['name']}: value {run._fmt(c['value'])!r} not whole in {row}")
+        if not row or f" {format_value(c['value'])} " not in row[0]:
+            problems.append(f"{c['name']}: value {format_value(c['value'])!r} not whole in {row}")
     return problems
 
 
@@ -212,7 +187,7 @@ def test_report_plays_and_follows_the_video(smoke, browser):
     )
     assert [r[0] for r in rows] == [c["name"] for c in summary["criteria"]]
     for (_, value, result), c in zip(rows, summary["criteria"], strict=True):
-        assert value == run._fmt(c["value"]) and result == ("pass" if c["passed"] else "FAIL")
+        assert value == format_value(c["value"]) and result == ("pass" if c["passed"] else "FAIL")
     assert browser.find_element("tag name", "h1").text == "smoke"
     assert "near goal" in browser.find_element("id", "description").text
     # every plot, loaded

@@ -9,17 +9,15 @@ this test fails, it is never skipped."""
 
 from __future__ import annotations
 
-import shutil
 import time
 from pathlib import Path
 
 import pytest
+from _browser import chromium
 from test_plots_criteria import synthetic_run
 
 from tetherkite.app import video
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
 STATE_JS = """const v = document.getElementById('v');
 return {ready: v.readyState, error: v.error ? v.error.code : null, w: v.videoWidth,
         h: v.videoHeight, t: v.currentTime, paused: v.paused};"""
@@ -27,31 +25,7 @@ return {ready: v.readyState, error: v.error ? v.error.code : null, w: v.videoWid
 
 @pytest.fixture(scope="module")
 def browser():
-    for path, package in ((CHROMIUM, "chromium"), (DRIVER, "chromium-driver")):
-        if not Path(path).is_file():
-            pytest.fail(
-                f"{path}: expected Debian's {package} for the browser test, got no such file; "
-                f"install it: apt-get install -y chromium chromium-driver (.ci/run does)"
-            )
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for arg in (
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-dev-shm-usage",
-        "--autoplay-policy=no-user-gesture-required",
-        "--allow-file-access-from-files",
-    ):
-        opts.add_argument(arg)  # fmt: skip
-    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
-    try:
-        yield driver
-    finally:
-        driver.quit()
+    yield from chromium()
 
 
 def _page(folder: Path, src: str) -> Path:

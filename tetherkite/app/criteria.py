@@ -25,6 +25,16 @@ import numpy as np
 from tetherkite.app.scenario import Scenario, attachment_heights
 from tetherkite.common.px4_modes import OFFBOARD
 
+
+def format_value(v: Any) -> str:
+    """A criterion's value or limit as the results table and the report show it (4 digits)."""
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(format_value(x) for x in v) + "]"
+    return "-" if v is None else str(v)
+
+
 ROVER_MOVING_SPEED = 0.05  # m/s: above this the rover still drives (settling not started)
 
 

@@ -26,6 +26,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from tetherkite.app.criteria import format_value
+
 #: What makes a folder a run folder the report can be built from.
 REQUIRED = ("summary.json", "scenario.toml")
 DEFAULT_FPS = 25.0  # the timeline's rate when there is no video to take it from
@@ -34,14 +36,6 @@ AXES = ("pitch", "yaw")
 
 class NotARun(ValueError):
     pass
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
-    return "-" if v is None else str(v)
 
 
 def _video_fps(path: Path) -> float | None:
@@ -202,8 +196,8 @@ def build(run_dir: Path) -> str:
         ok = bool(c.get("passed"))
         rows.append(
             f'<tr data-criterion="{esc(str(c["name"]))}"><td>{esc(str(c["name"]))}</td>'
-            f'<td class="num">{esc(_fmt(c.get("value")))}</td>'
-            f'<td class="num">{esc(_fmt(c.get("limit")))}</td>'
+            f'<td class="num">{esc(format_value(c.get("value")))}</td>'
+            f'<td class="num">{esc(format_value(c.get("limit")))}</td>'
             f'<td class="{"pass" if ok else "fail"}">{"pass" if ok else "FAIL"}</td>'
             f"<td>{esc(str(c.get('note', '')))}</td></tr>"
         )

@@ -22,6 +22,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from tetherkite.app.criteria import format_value
 from tetherkite.app.scenario import Scenario, ScenarioError, load_scenario
 
 PROGRESS = re.compile(r"progress t=([-+0-9.eE]+) rtf=([-+0-9.eE]+|inf|nan)")
@@ -226,7 +227,8 @@ def print_summary(summary: dict[str, Any], run_dir: Path) -> None:
     table.add_column("note", overflow="fold", ratio=1, min_width=8)
     for c in summary["criteria"]:
         mark = "[green]pass[/]" if c["passed"] else "[red]FAIL[/]"
-        table.add_row(c["name"], _fmt(c["value"]), _fmt(c["limit"]), mark, c.get("note", ""))
+        value, limit = format_value(c["value"]), format_value(c["limit"])
+        table.add_row(c["name"], value, limit, mark, c.get("note", ""))
     console = Console()
     console.print(table)
     for p in summary.get("problems", []):
@@ -236,14 +238,6 @@ def print_summary(summary: dict[str, Any], run_dir: Path) -> None:
     if "video_s" in summary:
         times += f", video {summary['video_s']:.1f} s"
     console.print(f"{verdict} ({times} of wall time)")
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
-    return "-" if v is None else str(v)
 
 
 def parser() -> argparse.ArgumentParser:
