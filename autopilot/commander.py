@@ -1,8 +1,8 @@
 """The commander: arming state and flight modes, like PX4's commander module.
 
-Pure logic on sim time (so lockstep runs behave exactly as real-time ones): no sockets, no
-physics. The protocol edge (:mod:`autopilot.vehicle`) turns requests into COMMAND_ACK results
-and the returned event strings into STATUSTEXT.
+Pure logic on sim time (so lockstep runs behave exactly as real-time ones): no sockets, no physics.
+The protocol edge (:mod:`tetherkite.autopilot.vehicle`) turns requests into COMMAND_ACK results and
+the returned event strings into STATUSTEXT.
 
 PX4 rules copied here (PX4's code, not its user guide):
 

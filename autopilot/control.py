@@ -1,11 +1,11 @@
 """The control side both vehicles share: parameters, the commander, arm and mode requests, notices.
 
-A vehicle's control side (:mod:`autopilot.drone`, :mod:`autopilot.rover`) is plain code on sim
-time: WorldState in, actuator commands out, no protocol. It exposes what it is doing as typed
-attributes (the commander's arming and mode, the setpoint in force, the targets, the actuator
-commands), and the MAVLink edge (:mod:`autopilot.vehicle` and the vehicles' own edges,
-:mod:`autopilot.mavlink_drone`, :mod:`autopilot.mavlink_rover`) reads them, as PX4's mavlink
-module reads uORB topics beside, not inside, commander and mc_att_control.
+A vehicle's control side (:mod:`tetherkite.autopilot.drone`, :mod:`tetherkite.autopilot.rover`) is
+plain code on sim time: WorldState in, actuator commands out, no protocol. It exposes what it is
+doing as typed attributes (the commander's arming and mode, the setpoint in force, the targets, the
+actuator commands), and the MAVLink edge (:mod:`tetherkite.autopilot.vehicle` and the vehicles' own
+edges, :mod:`tetherkite.autopilot.mavlink_drone`, :mod:`tetherkite.autopilot.mavlink_rover`) reads
+them, as PX4's mavlink module reads uORB topics beside, not inside, commander and mc_att_control.
 
 Requests come in typed (arm, disarm, a mode) and are answered with a :class:`Result` and a text;
 the edge turns those into COMMAND_ACK and STATUSTEXT. What the vehicle decides on its own (a

@@ -1,7 +1,7 @@
 """The drone's control side: commander, PX4-like flight modes, position and attitude loops, mixer.
 
-Plain code on sim time, no protocol: :meth:`DroneControl.control` turns the current WorldState
-into four rotor speeds at the physics rate; the MAVLink edge (:mod:`autopilot.mavlink_drone`)
+Plain code on sim time, no protocol: :meth:`DroneControl.control` turns the current WorldState into
+four rotor speeds at the physics rate; the MAVLink edge (:mod:`tetherkite.autopilot.mavlink_drone`)
 hands it checked setpoints and requests and reads its state for telemetry. Modes:
 
 - OFFBOARD with attitude setpoints (SET_ATTITUDE_TARGET): the last valid one. Its quaternion
@@ -11,25 +11,25 @@ hands it checked setpoints and requests and reads its state for telemetry. Modes
   above, so psi_dot^d = -body_yaw_rate) by integrating psi^d: the paper's experiment commanded
   yaw rate. With the attitude ignored and body rates given, the rates are integrated on the held
   target: body-rate control through the same PD law.
-- OFFBOARD with position / velocity / acceleration setpoints (SET_POSITION_TARGET_*), and the
-  auto modes AUTO.TAKEOFF, AUTO.LOITER, AUTO.LAND, AUTO.RTL and POSCTL (a hold with no sticks):
-  PX4's multicopter position controller (:mod:`autopilot.position_control`, PX4's
+- OFFBOARD with position / velocity / acceleration setpoints (SET_POSITION_TARGET_*), and the auto
+  modes AUTO.TAKEOFF, AUTO.LOITER, AUTO.LAND, AUTO.RTL and POSCTL (a hold with no sticks): PX4's
+  multicopter position controller (:mod:`tetherkite.autopilot.position_control`, PX4's
   mc_pos_control) at ``POSITION_CONTROL_HZ``, fed by the mode's task
-  (:mod:`autopilot.flight_modes`, PX4's navigator / flight tasks) or the offboard setpoint;
-  its attitude and thrust setpoint is flown by the paper's PD attitude law (Eq. 30-32) and the
-  mixer, like any attitude setpoint. The tether is not special-cased: its pull is one more
-  force the velocity integrator learns.
+  (:mod:`tetherkite.autopilot.flight_modes`, PX4's navigator / flight tasks) or the offboard
+  setpoint; its attitude and thrust setpoint is flown by the paper's PD attitude law (Eq. 30-32) and
+  the mixer, like any attitude setpoint. The tether is not special-cased: its pull is one more force
+  the velocity integrator learns.
 - STABILIZED (level hold): level, hold heading, keep the collective in force.
 - The offboard-loss failsafe (level and descend, or hold) and the airborne start's boot hold fly
   the firmware's tethered loops (:class:`autopilot.flight_modes.VerticalSpeedLoop`,
-  :class:`~autopilot.flight_modes.PositionHold`) as before the position controller existed:
+  :class:`~tetherkite.autopilot.flight_modes.PositionHold`) as before the position controller existed:
   "level and descend" is the documented failsafe, and the packaged scenarios, which boot
   airborne, are pinned to those loops by checksums. A mode the client asks for leaves them.
 
-Landing and arming as PX4: a land detector (:mod:`autopilot.land_detector`, PX4's
+Landing and arming as PX4: a land detector (:mod:`tetherkite.autopilot.land_detector`, PX4's
 MulticopterLandDetector) at the position-control rate gives ``landed_state``
 (:class:`LandedState`, MAV_LANDED_STATE's values, for EXTENDED_SYS_STATE); no thrust while
-landed until a setpoint asks to take off (:class:`~autopilot.flight_modes.TakeoffHandling`);
+landed until a setpoint asks to take off (:class:`~tetherkite.autopilot.flight_modes.TakeoffHandling`);
 auto-disarm after COM_DISARM_LAND seconds landed once it has flown (COM_DISARM_PRFLT if it never
 took off), Commander.cpp's handleAutoDisarm, and then AUTO.LOITER (PX4's mode after disarming).
 """
@@ -139,7 +139,7 @@ def _nan3() -> np.ndarray:
 class DroneControl(VehicleControl):
     """The quadrotor's commander, flight modes, position and attitude loops and mixer.
 
-    Typed state it exposes (beside :class:`~autopilot.control.VehicleControl`'s): ``state`` (the
+    Typed state it exposes (beside :class:`~tetherkite.autopilot.control.VehicleControl`'s): ``state`` (the
     last WorldState observed), its attitude computed once per state for every reader: ``rot``
     (R_enu_flu, 9 floats row-major), ``eta`` (the paper's phi, theta, psi), ``rate_flu`` (body
     rates, FLU, rad/s); ``setpoint`` (the last valid AttitudeSetpoint) and

@@ -4,8 +4,8 @@ The link owns a socket bound to an ephemeral port on ``bind`` (loopback unless a
 its destination port, and once somebody writes to the socket answers that address instead.
 Parsing is the endpoint's: garbage becomes counted bad data, never an exception.
 
-Each link is one PX4 ``Mavlink`` instance: it has a ``mode`` ("onboard" for the offboard-API
-port, "normal" for a ground station, :mod:`autopilot.streams`) and its own ``streams``, so a
+Each link is one PX4 ``Mavlink`` instance: it has a ``mode`` ("onboard" for the offboard-API port,
+"normal" for a ground station, :mod:`tetherkite.autopilot.streams`) and its own ``streams``, so a
 SET_MESSAGE_INTERVAL arriving on one link changes that link's rates only.
 
 Signing (MAVLink 2, optional): with a 32-byte key the link signs what it sends, and unsigned or

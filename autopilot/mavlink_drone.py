@@ -1,10 +1,10 @@
 """The drone's MAVLink edge: sysid 1, MAV_TYPE_QUADROTOR, around a :class:`DroneControl`.
 
-It reads the control side's state (:mod:`autopilot.drone`) into telemetry, only when a message is
-due: ATTITUDE and ATTITUDE_QUATERNION (FRD in LOCAL_NED, from the attitude the control computed
-once for the physics step), ATTITUDE_TARGET (the target in force, thrust normalised by
+It reads the control side's state (:mod:`tetherkite.autopilot.drone`) into telemetry, only when a
+message is due: ATTITUDE and ATTITUDE_QUATERNION (FRD in LOCAL_NED, from the attitude the control
+computed once for the physics step), ATTITUDE_TARGET (the target in force, thrust normalised by
 max_thrust), LOCAL_POSITION_NED, SYS_STATUS, EXTENDED_SYS_STATE, BATTERY_STATUS, GPS_RAW_INT,
-ALTITUDE, VFR_HUD, and the shared ones of :mod:`autopilot.vehicle` (GLOBAL_POSITION_INT,
+ALTITUDE, VFR_HUD, and the shared ones of :mod:`tetherkite.autopilot.vehicle` (GLOBAL_POSITION_INT,
 HOME_POSITION, ...). SET_ATTITUDE_TARGET is checked by
 :func:`autopilot.setpoints.parse_attitude_target` and handed over as an AttitudeSetpoint.
 

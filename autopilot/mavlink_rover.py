@@ -3,7 +3,7 @@
 It takes SET_POSITION_TARGET_LOCAL_NED (position and/or velocity, NED, ArduPilot-style masks,
 checked by :func:`autopilot.setpoints.parse_position_target`) and streams ATTITUDE,
 LOCAL_POSITION_NED, SYS_STATUS (with GPS and PREARM_CHECK as the drone's), the shared messages of
-:mod:`autopilot.vehicle` (GLOBAL_POSITION_INT, HOME_POSITION, ...), and the raw
+:mod:`tetherkite.autopilot.vehicle` (GLOBAL_POSITION_INT, HOME_POSITION, ...), and the raw
 load-cell samples as DEBUG_VECT "TETHER" (time_usec = the sample's sim time, the force the tether
 exerts on the rover, newtons, NED) at the sensor's own sample times.
 """

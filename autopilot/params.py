@@ -36,8 +36,8 @@ class AutopilotParams(BaseModel):
       fall for as long as a real-time client takes to connect. A ground start boots disarmed,
       landed, in AUTO.LOITER, as PX4's commander does (``UserModeIntention``: the intended nav
       state starts as NAVIGATION_STATE_AUTO_LOITER).
-    - ``MPC_*``: PX4's multicopter position controller (``autopilot.position_control``), its
-      names, units and defaults (``mc_pos_control/*_params.yaml``), except that the tilt limit
+    - ``MPC_*``: PX4's multicopter position controller (``tetherkite.autopilot.position_control``),
+      its names, units and defaults (``mc_pos_control/*_params.yaml``), except that the tilt limit
       is ``max_tilt`` above (MPC_TILTMAX_AIR, in radians here) and the hover thrust the airframe's
       own (MPC_THR_HOVER, read-only). ``MPC_TKO_SPEED``, ``MPC_TKO_RAMP_T``: the takeoff climb.
     - ``MIS_TAKEOFF_ALT``: takeoff height above the current altitude when NAV_TAKEOFF's param 7
@@ -54,7 +54,7 @@ class AutopilotParams(BaseModel):
     - ``COM_DISARM_LAND``: seconds landed after a takeoff before the auto-disarm (<= 0: never);
       ``COM_DISARM_PRFLT`` the same for an armed vehicle that never took off (PX4
       ``Commander.cpp`` handleAutoDisarm). ``LNDMC_*``: the multicopter land detector
-      (``autopilot.land_detector``).
+      (``tetherkite.autopilot.land_detector``).
     - ``SIM_GPS_USED``: satellites the simulated GPS receiver uses (PX4 SITL's parameter, 10);
       below 4 there is no fix, so no global position (GPS_RAW_INT fix 0, SYS_STATUS GPS
       unhealthy, no GLOBAL_POSITION_INT), as PX4 SITL's sensor_gps_sim.

@@ -1,11 +1,11 @@
 """The MAVLink parameter protocol's table: PX4-style names onto AutopilotParams fields.
 
-Each entry has PX4's type for that name (``param_type``: MAV_PARAM_TYPE_REAL32 unless PX4
-declares the parameter ``int32``, as COM_OBL_RC_ACT); the edge encodes INT32 values byte-wise
-(:mod:`autopilot.param_encoding`) and refuses a PARAM_SET of the other type, as PX4 does. An
-INT32 entry's value is an int, a REAL32 entry's a float. A PARAM_SET that fails
-AutopilotParams' validation or touches a read-only entry leaves the value unchanged; the reply
-carries the value in force, as PX4 answers, and the reason goes to STATUSTEXT.
+Each entry has PX4's type for that name (``param_type``: MAV_PARAM_TYPE_REAL32 unless PX4 declares
+the parameter ``int32``, as COM_OBL_RC_ACT); the edge encodes INT32 values byte-wise
+(:mod:`tetherkite.autopilot.param_encoding`) and refuses a PARAM_SET of the other type, as PX4 does.
+An INT32 entry's value is an int, a REAL32 entry's a float. A PARAM_SET that fails AutopilotParams'
+validation or touches a read-only entry leaves the value unchanged; the reply carries the value in
+force, as PX4 answers, and the reason goes to STATUSTEXT.
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """The rover's control side: offboard position/velocity following and a differential drive.
 
 Plain code on sim time, no protocol: in OFFBOARD it follows the last checked position target
-(position and/or velocity in the plane, LOCAL_NED) with :mod:`autopilot.rover_control` or the
-paper's Eq. 20 (``rover_law``), and brakes in any other mode or when disarmed. Its MAVLink edge,
-:mod:`autopilot.mavlink_rover`, hands it the setpoints and streams its state and the load cell.
+(position and/or velocity in the plane, LOCAL_NED) with :mod:`tetherkite.autopilot.rover_control` or
+the paper's Eq. 20 (``rover_law``), and brakes in any other mode or when disarmed. Its MAVLink edge,
+:mod:`tetherkite.autopilot.mavlink_rover`, hands it the setpoints and streams its state and the load
+cell.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ class RoverPhysics:
 class RoverControl(VehicleControl):
     """The rover's commander and drive.
 
-    Typed state it exposes (beside :class:`~autopilot.control.VehicleControl`'s): ``state`` (the
+    Typed state it exposes (beside :class:`~tetherkite.autopilot.control.VehicleControl`'s): ``state`` (the
     last WorldState observed, with the load-cell sample of its step), ``setpoint`` (the last
     valid PositionSetpoint) and ``applied_setpoint_ms``, ``v_ref`` (the reference velocity in W,
     m/s) and ``wheels`` (left, right, rad/s).

@@ -1,24 +1,25 @@
 """The MAVLink edge both vehicles share: links, incoming messages, commands, parameters, streams.
 
-A vehicle's edge (:mod:`autopilot.mavlink_drone`, :mod:`autopilot.mavlink_rover`) subclasses
-:class:`MavlinkVehicle` around that vehicle's control side (:mod:`autopilot.control`): it builds
-telemetry from the control's typed state and turns what arrives into checked setpoints and
-typed requests for it, as PX4's mavlink module sits beside commander and the controllers.
+A vehicle's edge (:mod:`tetherkite.autopilot.mavlink_drone`,
+:mod:`tetherkite.autopilot.mavlink_rover`) subclasses :class:`MavlinkVehicle` around that vehicle's
+control side (:mod:`tetherkite.autopilot.control`): it builds telemetry from the control's typed
+state and turns what arrives into checked setpoints and typed requests for it, as PX4's mavlink
+module sits beside commander and the controllers.
 
-- Telemetry: message ``NAME`` is built by the method ``_msg_NAME`` (None while there is nothing
-  to say), only when it is due or asked for, once per physics step however many links want it.
+- Telemetry: message ``NAME`` is built by the method ``_msg_NAME`` (None while there is nothing to
+  say), only when it is due or asked for, once per physics step however many links want it.
   ``streamed`` lists the streams; each link has its own rates, PX4 SITL's defaults for its mode
-  (:mod:`autopilot.streams`: the offboard port "onboard", the ground-station port "normal").
-  SET_MESSAGE_INTERVAL changes the rates of the link it arrives on only, REQUEST_MESSAGE asks
-  for any message with a builder and is answered on its link. A new message is one builder (and
+  (:mod:`tetherkite.autopilot.streams`: the offboard port "onboard", the ground-station port
+  "normal"). SET_MESSAGE_INTERVAL changes the rates of the link it arrives on only, REQUEST_MESSAGE
+  asks for any message with a builder and is answered on its link. A new message is one builder (and
   a name in ``streamed`` if it streams).
 - Positions: the world's local frame (W, ENU) is LOCAL_NED about the geodetic ``origin``
   (:class:`tetherkite.common.geodesy.GeodeticOrigin`, PX4's MapProjection), which gives
   GLOBAL_POSITION_INT and HOME_POSITION their latitude, longitude and altitude. Home is the
   control side's ``home_ned`` (the start position, then where the vehicle armed, as PX4's
   Commander::arm sets it).
-- Parameters: :class:`~autopilot.paramtable.ParamTable` with PX4's types; INT32 values travel
-  byte-wise (:mod:`autopilot.param_encoding`), a PARAM_SET of the wrong type is refused
+- Parameters: :class:`~tetherkite.autopilot.paramtable.ParamTable` with PX4's types; INT32 values travel
+  byte-wise (:mod:`tetherkite.autopilot.param_encoding`), a PARAM_SET of the wrong type is refused
   (``mavlink_parameters.cpp``: "param types mismatch", no PARAM_VALUE).
 - Incoming: :attr:`MavlinkVehicle.handlers` maps a message type to its handler. COMMAND_LONG and
   COMMAND_INT become a :class:`Command`, dispatched by id through

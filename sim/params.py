@@ -2,7 +2,7 @@
 
 No pybullet import here: the ground client loads scenario files through these models without
 loading physics. Vehicle constants default to the values in the URDF ``<properties>``
-(``sim.vehicles``); a field left ``None`` means "the vehicle model's value".
+(``tetherkite.sim.vehicles``); a field left ``None`` means "the vehicle model's value".
 
 Errors name the field: ``validation_error_lines`` turns a pydantic ``ValidationError`` into
 ``"field.path: message, got value"`` lines (``ParamsError`` carries them).
@@ -93,21 +93,21 @@ class TetherParams(_Model):
     l [m] the unstretched length (5).
 
     Why N = 5 by default. Accuracy does not ask for more: the chain is one multibody whose joints
-    hold exactly, so the pull and velocity-step tests measure the same K = 19.84 N/m (-0.8 %) and
-    C = 0.999 N s/m (-0.1 %) at N = 5, 10, 20 and 40, and the paper's scenario flies alike at
-    N = 5 and 20 (tension 3.98..4.02 N, angle 69.5..70.3 deg). What N buys is the shape of a
-    sagging or slack tether (1 m links at N = 5) and the tether's own dynamics (transverse waves,
-    not in the paper's mass-less model). Cost grows linearly, about 3 us per link per step
-    (``bench/physics.py``: 77 us per step at N = 5, 54x real time, against 96 us, 44x, at N = 10,
-    on the shared 2-core machine): N = 5 is the one that keeps the world above 50x real time.
-    Chains of 1..40 links (``sim.tether.MAX_SEGMENTS``); ``solver_iterations`` 10: the pin at the
+    hold exactly, so the pull and velocity-step tests measure the same K = 19.84 N/m (-0.8 %) and C
+    = 0.999 N s/m (-0.1 %) at N = 5, 10, 20 and 40, and the paper's scenario flies alike at N = 5
+    and 20 (tension 3.98..4.02 N, angle 69.5..70.3 deg). What N buys is the shape of a sagging or
+    slack tether (1 m links at N = 5) and the tether's own dynamics (transverse waves, not in the
+    paper's mass-less model). Cost grows linearly, about 3 us per link per step
+    (``bench/physics.py``: 77 us per step at N = 5, 54x real time, against 96 us, 44x, at N = 10, on
+    the shared 2-core machine): N = 5 is the one that keeps the world above 50x real time. Chains of
+    1..40 links (``tetherkite.sim.tether.MAX_SEGMENTS``); ``solver_iterations`` 10: the pin at the
     drone and the rover's wheel contacts are the only constraints the iterative solver has left.
     """
 
     length: PositiveFloat = 5.0
     stiffness: PositiveFloat = 20.0
     damping: NonNegFloat = 1.0
-    segments: Annotated[int, Field(ge=1, le=40)] = 5  # sim.tether.MAX_SEGMENTS
+    segments: Annotated[int, Field(ge=1, le=40)] = 5  # tetherkite.sim.tether.MAX_SEGMENTS
     mass_per_metre: PositiveFloat = 0.001  # kg/m: 5 g over 5 m, near the paper's mass-less tether
     drag_coefficient: NonNegFloat = 1.2  # C_d of the links' cross-flow drag (a cylinder); 0 = off
     diameter: PositiveFloat = 0.003  # m, for the drag area
@@ -206,7 +206,7 @@ WindEvent = Annotated[
 
 
 class WorldParams(_Model):
-    """Everything ``sim.world.World`` is built from."""
+    """Everything ``tetherkite.sim.world.World`` is built from."""
 
     physics_hz: Annotated[float, Field(ge=30, le=10000, allow_inf_nan=False)] = 240.0
     seed: Annotated[int, Field(ge=0)] = 0

@@ -2,9 +2,10 @@
 
 A ground plane; the rover (``assets/rover.urdf``, differential drive, torque-limited velocity
 motors); the quadrotor (``assets/quadrotor.urdf`` or ``crazyflie.urdf``), driven by four rotor
-speeds; the elastic tether between them (``sim.tether``); wind on the drone (``sim.wind``); the
-rover's load cell (``sim.loadcell``). ``step()`` advances 1 / physics_hz s with the commands last
-set; ``state()`` returns a ``WorldState``. Frames: world ENU (Z up), bodies FLU.
+speeds; the elastic tether between them (``tetherkite.sim.tether``); wind on the drone
+(``tetherkite.sim.wind``); the rover's load cell (``tetherkite.sim.loadcell``). ``step()`` advances
+1 / physics_hz s with the commands last set; ``state()`` returns a ``WorldState``. Frames: world ENU
+(Z up), bodies FLU.
 
 Rotors (paper Eq. 10, "+" layout, ``rotor_positions``): thrust f_i = k_f w_i^2 along +Z_B at rotor
 i, and the yaw moment k_m (w_0^2 - w_1^2 + w_2^2 - w_3^2) about +Z_B; the whole wrench goes in as
@@ -19,8 +20,8 @@ query between that box and the plane, run only while the drone's centre is withi
 (half its bounding-box diagonal plus ``CONTACT_MARGIN``): an airborne flight never queries it.
 
 Cost (``bench/physics.py``): one step reads each vehicle once before the step (forces) and
-``state()`` once after it, the chain with one batched call (``sim.tether``), and sends motor
-targets only when they change; the ground contact queries run only when something is low.
+``state()`` once after it, the chain with one batched call (``tetherkite.sim.tether``), and sends
+motor targets only when they change; the ground contact queries run only when something is low.
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ def point_on_body(pos, q, v, w, r) -> tuple[tuple, tuple]:
 
 class World:
     """The physics world. ``World(WorldParams(...))`` or ``World({...})`` (validated first:
-    bad input raises ``sim.params.ParamsError`` before anything is simulated)."""
+    bad input raises ``tetherkite.sim.params.ParamsError`` before anything is simulated)."""
 
     def __init__(self, params: WorldParams | Mapping[str, Any] | None = None):
         self.params = parse_world_params(params if params is not None else WorldParams())

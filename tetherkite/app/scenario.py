@@ -217,7 +217,7 @@ def load_scenario(path: str | Path | None) -> Scenario:
     top = validate(file, _File, raw)
     world = validate(file, WorldParams, _world_dict(top), _world_loc)
     # A scenario's drone starts in the air on its tether: unless told otherwise its firmware
-    # starts armed and holding there (autopilot.params: start_airborne).
+    # starts armed and holding there (tetherkite.autopilot.params: start_airborne).
     autopilot = validate(
         file, AutopilotParams, {"start_airborne": True, **top.autopilot}, ("autopilot",)
     )
