@@ -20,18 +20,18 @@ hands it checked setpoints and requests and reads its state for telemetry. Modes
   the mixer, like any attitude setpoint. The tether is not special-cased: its pull is one more force
   the velocity integrator learns.
 - STABILIZED (level hold): level, hold heading, keep the collective in force.
-- The offboard-loss failsafe (level and descend, or hold) and the airborne start's boot hold fly
-  the firmware's tethered loops (:class:`autopilot.flight_modes.VerticalSpeedLoop`,
-  :class:`~tetherkite.autopilot.flight_modes.PositionHold`) as before the position controller existed:
-  "level and descend" is the documented failsafe, and the packaged scenarios, which boot
+- The offboard-loss failsafe (level and descend, or hold) and the airborne start's boot hold fly the
+  firmware's tethered loops (:class:`tetherkite.autopilot.flight_modes.VerticalSpeedLoop`,
+  :class:`~tetherkite.autopilot.flight_modes.PositionHold`) as before the position controller
+  existed: "level and descend" is the documented failsafe, and the packaged scenarios, which boot
   airborne, are pinned to those loops by checksums. A mode the client asks for leaves them.
 
 Landing and arming as PX4: a land detector (:mod:`tetherkite.autopilot.land_detector`, PX4's
-MulticopterLandDetector) at the position-control rate gives ``landed_state``
-(:class:`LandedState`, MAV_LANDED_STATE's values, for EXTENDED_SYS_STATE); no thrust while
-landed until a setpoint asks to take off (:class:`~tetherkite.autopilot.flight_modes.TakeoffHandling`);
-auto-disarm after COM_DISARM_LAND seconds landed once it has flown (COM_DISARM_PRFLT if it never
-took off), Commander.cpp's handleAutoDisarm, and then AUTO.LOITER (PX4's mode after disarming).
+MulticopterLandDetector) at the position-control rate gives ``landed_state`` (:class:`LandedState`,
+MAV_LANDED_STATE's values, for EXTENDED_SYS_STATE); no thrust while landed until a setpoint asks to
+take off (:class:`~tetherkite.autopilot.flight_modes.TakeoffHandling`); auto-disarm after
+COM_DISARM_LAND seconds landed once it has flown (COM_DISARM_PRFLT if it never took off),
+Commander.cpp's handleAutoDisarm, and then AUTO.LOITER (PX4's mode after disarming).
 """
 
 from __future__ import annotations
@@ -139,15 +139,15 @@ def _nan3() -> np.ndarray:
 class DroneControl(VehicleControl):
     """The quadrotor's commander, flight modes, position and attitude loops and mixer.
 
-    Typed state it exposes (beside :class:`~tetherkite.autopilot.control.VehicleControl`'s): ``state`` (the
-    last WorldState observed), its attitude computed once per state for every reader: ``rot``
-    (R_enu_flu, 9 floats row-major), ``eta`` (the paper's phi, theta, psi), ``rate_flu`` (body
-    rates, FLU, rad/s); ``setpoint`` (the last valid AttitudeSetpoint) and
-    ``applied_setpoint_ms`` (its time_boot_ms once a physics step has flown it); ``trajectory``
-    (the last valid offboard PositionTarget); ``target`` (the AttitudeTarget in force),
-    ``collective`` (F, N) and ``rotor_speeds`` (rad/s); ``landed_state`` (:class:`LandedState`),
-    ``landed`` (the land detector's verdict), ``takeoff_state``; ``pc_output`` (the last
-    position-controller output, or None).
+    Typed state it exposes (beside :class:`~tetherkite.autopilot.control.VehicleControl`'s):
+    ``state`` (the last WorldState observed), its attitude computed once per state for every reader:
+    ``rot`` (R_enu_flu, 9 floats row-major), ``eta`` (the paper's phi, theta, psi), ``rate_flu``
+    (body rates, FLU, rad/s); ``setpoint`` (the last valid AttitudeSetpoint) and
+    ``applied_setpoint_ms`` (its time_boot_ms once a physics step has flown it); ``trajectory`` (the
+    last valid offboard PositionTarget); ``target`` (the AttitudeTarget in force), ``collective``
+    (F, N) and ``rotor_speeds`` (rad/s); ``landed_state`` (:class:`LandedState`), ``landed`` (the
+    land detector's verdict), ``takeoff_state``; ``pc_output`` (the last position-controller output,
+    or None).
     """
 
     kind = "drone"

@@ -32,10 +32,10 @@ class RoverPhysics:
 class RoverControl(VehicleControl):
     """The rover's commander and drive.
 
-    Typed state it exposes (beside :class:`~tetherkite.autopilot.control.VehicleControl`'s): ``state`` (the
-    last WorldState observed, with the load-cell sample of its step), ``setpoint`` (the last
-    valid PositionSetpoint) and ``applied_setpoint_ms``, ``v_ref`` (the reference velocity in W,
-    m/s) and ``wheels`` (left, right, rad/s).
+    Typed state it exposes (beside :class:`~tetherkite.autopilot.control.VehicleControl`'s):
+    ``state`` (the last WorldState observed, with the load-cell sample of its step), ``setpoint``
+    (the last valid PositionSetpoint) and ``applied_setpoint_ms``, ``v_ref`` (the reference velocity
+    in W, m/s) and ``wheels`` (left, right, rad/s).
     """
 
     kind = "rover"

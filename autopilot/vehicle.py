@@ -15,12 +15,11 @@ module sits beside commander and the controllers.
   a name in ``streamed`` if it streams).
 - Positions: the world's local frame (W, ENU) is LOCAL_NED about the geodetic ``origin``
   (:class:`tetherkite.common.geodesy.GeodeticOrigin`, PX4's MapProjection), which gives
-  GLOBAL_POSITION_INT and HOME_POSITION their latitude, longitude and altitude. Home is the
-  control side's ``home_ned`` (the start position, then where the vehicle armed, as PX4's
-  Commander::arm sets it).
-- Parameters: :class:`~tetherkite.autopilot.paramtable.ParamTable` with PX4's types; INT32 values travel
-  byte-wise (:mod:`tetherkite.autopilot.param_encoding`), a PARAM_SET of the wrong type is refused
-  (``mavlink_parameters.cpp``: "param types mismatch", no PARAM_VALUE).
+  GLOBAL_POSITION_INT and HOME_POSITION their latitude, longitude and altitude. Home is the control
+  side's ``home_ned`` (the start position, then where the vehicle armed, as PX4's Commander::arm
+  sets it). - Parameters: :class:`~tetherkite.autopilot.paramtable.ParamTable` with PX4's types;
+  INT32 values travel byte-wise (:mod:`tetherkite.autopilot.param_encoding`), a PARAM_SET of the
+  wrong type is refused (``mavlink_parameters.cpp``: "param types mismatch", no PARAM_VALUE).
 - Incoming: :attr:`MavlinkVehicle.handlers` maps a message type to its handler. COMMAND_LONG and
   COMMAND_INT become a :class:`Command`, dispatched by id through
   :attr:`MavlinkVehicle.commands`; a command handler returns the MAV_RESULT for COMMAND_ACK (the
