@@ -1,6 +1,8 @@
-"""The layer contracts of pyproject.toml (import-linter, run by .ci/run as `.ci/lint-imports`)
-hold, and they do catch a violation: a copy of the tree with one forbidden import fails."""
+"""The layer contracts of pyproject.toml (import-linter's `lint-imports`, run by .ci/run from the
+checkout) hold, and they do catch a violation: a copy of the tree with one forbidden import
+fails."""
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -8,12 +10,19 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-TREE = ("tetherkite", "common", "sim", "autopilot", "mission", ".ci", "pyproject.toml")
+TREE = ("tetherkite", "common", "sim", "autopilot", "mission", "pyproject.toml")
 
 
 def _lint(root: Path) -> subprocess.CompletedProcess:
+    """`lint-imports` as a user runs it in the checkout (import-linter puts the working folder
+    first on the path; tetherkite/sim etc. are links to the top-level folders)."""
     return subprocess.run(
-        ["bash", str(root / ".ci" / "lint-imports")], capture_output=True, text=True, timeout=300
+        ["lint-imports", "--no-cache"],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=dict(os.environ, COLUMNS="200"),
     )
 
 
@@ -23,7 +32,10 @@ def copy_of_tree(tmp_path_factory) -> Path:
     for name in TREE:
         src = REPO / name
         if src.is_dir():
-            shutil.copytree(src, root / name, ignore=shutil.ignore_patterns("__pycache__"))
+            # links kept as links: the copy's tetherkite/sim points at the copy's own sim/
+            shutil.copytree(
+                src, root / name, symlinks=True, ignore=shutil.ignore_patterns("__pycache__")
+            )
         else:
             shutil.copy(src, root / name)
     return root
