@@ -11,7 +11,6 @@ against `tetherkite sim SCENARIO` run as a real process on free loopback ports.
 - :class:`WireTap`: a transparent UDP relay between the simulator's ground-station link and a
   ground station that decodes every frame in both directions, so a test can show what MAVProxy
   really put on the wire and what the vehicle answered (heartbeat mode, armed flag, acks);
-- :func:`wait_until`: a condition polled against a deadline (never a sleep as an assertion).
 """
 
 from __future__ import annotations
@@ -34,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import pexpect
+from _wait import wait_until
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.app.run import free_udp_ports
@@ -43,34 +43,6 @@ LOOPBACK = "127.0.0.1"
 
 
 # --------------------------------------------------------------------------- waiting
-
-
-def wait_until(
-    probe: Callable[[], Any],
-    timeout: float,
-    what: str | Callable[[], str],
-    *,
-    every: float = 0.05,
-    context: Callable[[], str] | None = None,
-    tick: Callable[[float], None] | None = None,
-) -> Any:
-    """The first truthy value of ``probe()`` within ``timeout`` s; else an AssertionError naming
-    ``what`` (or ``what()``, written when it fails: where the vehicle got to), the last value
-    seen and ``context()`` (the vehicle's messages, the sim's output).
-
-    ``tick(every)`` replaces the pause between polls (MAVProxy's reader must keep draining its
-    terminal while a test waits, or a full pty would stall it)."""
-    deadline = time.monotonic() + timeout
-    last: Any = None
-    while True:
-        last = probe()
-        if last:
-            return last
-        if time.monotonic() >= deadline:
-            extra = f"\n{context()}" if context is not None else ""
-            what = what() if callable(what) else what
-            raise AssertionError(f"{what}: not within {timeout:g} s (last: {last!r}){extra}")
-        (tick or time.sleep)(every)
 
 
 # --------------------------------------------------------------------------- the simulator

@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 import pytest
+from _wait import wait_until
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.autopilot.drone import DroneControl, DronePhysics
@@ -208,17 +209,6 @@ def _mavsdk(port: int):
     return m
 
 
-def _wait(probe, timeout, what):
-    end = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < end:
-        last = probe()
-        if last:
-            return last
-        time.sleep(0.05)
-    raise AssertionError(f"{what}: not within {timeout} s (last {last!r})")
-
-
 def _free_port() -> int:
     p = Probe()
     port = p.port
@@ -253,7 +243,7 @@ def test_mavsdk_health_all_ok_on_an_airborne_sim_and_the_gps_flag_without_a_fix(
         assert system is not None
         tel, param = Telemetry(system), Param(system)
         t0 = time.monotonic()
-        _wait(tel.health_all_ok, 20.0, "health_all_ok()")
+        wait_until(tel.health_all_ok, 20.0, "health_all_ok()")
         print(f"\nhealth_all_ok after {time.monotonic() - t0:.2f} s: {tel.health()}")
         h = tel.health()
         assert h.is_armable  # PREARM_CHECK: the airborne drone can (re-)arm
@@ -264,13 +254,13 @@ def test_mavsdk_health_all_ok_on_an_airborne_sim_and_the_gps_flag_without_a_fix(
         )
         assert tel.home().latitude_deg == pytest.approx(PX4_SITL_HOME[0], abs=1e-3)
         param.set_param_int("SIM_GPS_USED", 2)
-        _wait(lambda: not tel.health().is_global_position_ok, 5.0, "GPS flag false")
+        wait_until(lambda: not tel.health().is_global_position_ok, 5.0, "GPS flag false")
         h = tel.health()
         assert not tel.health_all_ok() and not h.is_local_position_ok
         assert h.is_gyrometer_calibration_ok and h.is_accelerometer_calibration_ok
         assert h.is_magnetometer_calibration_ok and h.is_home_position_ok
         param.set_param_int("SIM_GPS_USED", 10)
-        _wait(tel.health_all_ok, 5.0, "health_all_ok() again with a fix")
+        wait_until(tel.health_all_ok, 5.0, "health_all_ok() again with a fix")
     finally:
         m.destroy()
         stop.set()
@@ -307,14 +297,14 @@ def test_mavsdk_health_is_not_ok_before_the_vehicle_has_a_state():
         # SYS_STATUS leaves on both links at the same steps (5 Hz offboard, 1 Hz here): three
         # on the ground-station link mean MAVSDK has had about ten, after it saw the autopilot
         seen = []
-        _wait(lambda: seen.extend(_of(gcs.recv(0.05), "SYS_STATUS")) or len(seen) >= 3, 6.0,
+        wait_until(lambda: seen.extend(_of(gcs.recv(0.05), "SYS_STATUS")) or len(seen) >= 3, 6.0,
               "SYS_STATUS on both links")  # fmt: skip
         assert all(s.onboard_control_sensors_health & 1 == 0 for s in seen)  # no gyro yet
         h = tel.health()
         assert not tel.health_all_ok()
         assert not (h.is_gyrometer_calibration_ok or h.is_global_position_ok or h.is_armable)
         drone.observe(_state((0.0, 0.0, 0.05)))  # positive control: the same edge, a state
-        _wait(tel.health_all_ok, 10.0, "health_all_ok() after the first state")
+        wait_until(tel.health_all_ok, 10.0, "health_all_ok() after the first state")
     finally:
         m.destroy()
         stop.set()

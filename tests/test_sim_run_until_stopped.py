@@ -9,10 +9,10 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+from _wait import wait_until
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.app.run import free_udp_ports
@@ -53,16 +53,6 @@ def _start(args: list[str], out: Path, cwd: Path) -> tuple[subprocess.Popen, obj
     return proc, log
 
 
-def _wait(cond, timeout: float, what: str, context=lambda: ""):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"{what}: not within {timeout:g} s\n{context()}")
-
-
 def _finish(proc: subprocess.Popen, log, timeout: float = 20.0) -> int | None:
     try:
         return proc.wait(timeout=timeout)
@@ -94,7 +84,9 @@ def test_real_time_runs_past_the_scenarios_duration_until_sigterm(tmp_path):
             assert proc.poll() is None, out.read_text()  # it must not have ended by itself
             return any(ms >= 10_000 for ms, _ in listener.heartbeats)
 
-        _wait(beating_after_10_s, 40.0, "a heartbeat after 10 s of sim time", out.read_text)
+        wait_until(
+            beating_after_10_s, 40.0, "a heartbeat after 10 s of sim time", context=out.read_text
+        )
         proc.send_signal(signal.SIGTERM)
         rc = _finish(proc, log)
     finally:
@@ -126,7 +118,7 @@ def test_ground_start_without_truth_out_records_nothing_and_stops_on_sigterm(tmp
             assert proc.poll() is None, out.read_text()
             return any(ms >= 2_000 for ms, _ in listener.heartbeats)
 
-        _wait(two_seconds_of_heartbeats, 30.0, "heartbeats for 2 s", out.read_text)
+        wait_until(two_seconds_of_heartbeats, 30.0, "heartbeats for 2 s", context=out.read_text)
         proc.send_signal(signal.SIGTERM)
         rc = _finish(proc, log)
     finally:
