@@ -41,10 +41,6 @@ POSCTL = Mode(MainMode.POSCTL)
 
 DRONE_MODES = (STABILIZED, OFFBOARD, LAND, LOITER, TAKEOFF, RTL, POSCTL)
 ROVER_MODES = (STABILIZED, OFFBOARD, LOITER)
-SUPPORTED_MODES = DRONE_MODES
-# modes flown by the position controller, which need a valid local position (PX4's
-# mode_requirements: AUTO and POSCTL need local position)
-POSITION_MODES = (LAND, LOITER, TAKEOFF, RTL, POSCTL)
 
 
 class Result(IntEnum):

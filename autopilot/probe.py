@@ -96,9 +96,6 @@ class Probe(MavlinkEndpoint):
     def send(self, msg) -> None:
         self.mav.send(msg)
 
-    def send_raw(self, data: bytes) -> None:
-        self.write(data)
-
     def command(self, target: int, cmd: int, *params: float, timeout: float = 3.0):
         """COMMAND_LONG; returns the COMMAND_ACK (or None)."""
         p = list(params) + [0.0] * (7 - len(params))

@@ -29,6 +29,10 @@ ROVER_ATTACH_HEIGHT: float = _ROVER["wheel_radius"] + _ROVER["anchor_z"]
 #: Depth [m] of the paper drone's tether attachment below its centre of mass (base origin).
 DRONE_ATTACH_DEPTH: float = -drone_properties("paper")["tether_attach_z"]
 
+#: the largest number of links: pybullet 3.2.7 moves at most 128 degrees of freedom of one
+#: multibody's state (43 links of 3 plus the base's 6 fit; 44 come back as NaN).
+MAX_SEGMENTS = 40
+
 #: MIL-F-8785C low-altitude turbulence: wind speed at 20 ft, W20 [m/s] (15, 30, 45 knots).
 DRYDEN_W20 = {"light": 15 * 0.514444, "moderate": 30 * 0.514444, "severe": 45 * 0.514444}
 
@@ -100,14 +104,14 @@ class TetherParams(_Model):
     paper's mass-less model). Cost grows linearly, about 3 us per link per step
     (``bench/physics.py``: 77 us per step at N = 5, 54x real time, against 96 us, 44x, at N = 10, on
     the shared 2-core machine): N = 5 is the one that keeps the world above 50x real time. Chains of
-    1..40 links (``tetherkite.sim.tether.MAX_SEGMENTS``); ``solver_iterations`` 10: the pin at the
+    1..40 links (``MAX_SEGMENTS``); ``solver_iterations`` 10: the pin at the
     drone and the rover's wheel contacts are the only constraints the iterative solver has left.
     """
 
     length: PositiveFloat = 5.0
     stiffness: PositiveFloat = 20.0
     damping: NonNegFloat = 1.0
-    segments: Annotated[int, Field(ge=1, le=40)] = 5  # tetherkite.sim.tether.MAX_SEGMENTS
+    segments: Annotated[int, Field(ge=1, le=MAX_SEGMENTS)] = 5
     mass_per_metre: PositiveFloat = 0.001  # kg/m: 5 g over 5 m, near the paper's mass-less tether
     drag_coefficient: NonNegFloat = 1.2  # C_d of the links' cross-flow drag (a cylinder); 0 = off
     diameter: PositiveFloat = 0.003  # m, for the drag area

@@ -63,9 +63,6 @@ STABLE_TENSION = 50.0
 #: chain comes to rest (N = 10: 0.05 N of slack tension after 7 s without it, 0.003 N with it);
 #: a taut tether swinging at w pulls the drone with ~ N k I w / l, below 2 mN at N = 20.
 ANGULAR_DAMPING = 2.0
-#: the largest number of links: pybullet 3.2.7 moves at most 128 degrees of freedom of one
-#: multibody's state (43 links of 3 plus the base's 6 fit; 44 come back as NaN).
-MAX_SEGMENTS = 40
 
 
 def link_inertia(m: float, seg: float, dt: float) -> float:

@@ -49,10 +49,6 @@ def rotor_positions(arm: float) -> np.ndarray:
     return np.array([[arm, 0, 0], [0, arm, 0], [-arm, 0, 0], [0, -arm, 0]], dtype=float)
 
 
-#: Sign of each rotor's drag torque about +Z_B: rotors 0 and 2 spin clockwise seen from above.
-ROTOR_YAW_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
-
-
 def point_on_body(pos, q, v, w, r) -> tuple[tuple, tuple]:
     """World position and velocity of the point r (body frame) of a body at pos with
     quaternion q (x, y, z, w), velocity v and angular velocity w (world): pos + R r and

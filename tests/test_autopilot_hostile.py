@@ -70,7 +70,7 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
             if r > 0.8:
                 data = data[: rng.randrange(1, len(data))]
             data = bytes(data)
-        (drone if i % 2 else rover).send_raw(data)
+        (drone if i % 2 else rover).write(data)
         if i % 500 == 0:
             _empty(drone)
             _empty(rover)

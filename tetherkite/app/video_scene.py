@@ -171,10 +171,6 @@ def chase_camera(
 # the scene
 
 
-def _quat_z(angle: float) -> tuple[float, float, float, float]:
-    return p.getQuaternionFromEuler((0, 0, angle))
-
-
 # parts: (shape, size, position, orientation rpy, rgba); sizes are half extents for boxes,
 # (radius, length) for cylinders, (radius,) for spheres; metres at scale 1
 _RED, _GREY, _DARK = (0.9, 0.15, 0.1, 1), (0.75, 0.75, 0.78, 1), (0.15, 0.15, 0.17, 1)
