@@ -7,9 +7,9 @@ import subprocess
 import sys
 
 import pytest
+from _processes import sim_and_mission
 from _wait import wait_until
 
-from tetherkite.app.run import free_udp_ports
 from tetherkite.app.scenario import load_scenario, packaged_scenarios
 from tetherkite.mission.scenario_reader import load_mission_config
 
@@ -32,21 +32,8 @@ def forbidden(modules: list[str]) -> list[str]:
 
 
 def test_the_connected_mission_process_holds_no_simulator_module(tmp_path):
-    drone, rover = free_udp_ports(2)
     listing = tmp_path / "modules.txt"
-    sim = subprocess.Popen(
-        [sys.executable, "-m", "tetherkite", "sim", "smoke", "--duration", "60"]
-        + ["--drone-ports", f"{drone},0", "--rover-ports", f"{rover},0"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    mission = subprocess.Popen(
-        [sys.executable, "-m", "tetherkite", "mission", "smoke", "--list-modules", str(listing)]
-        + ["--drone", f"udpin:127.0.0.1:{drone}", "--rover", f"udpin:127.0.0.1:{rover}"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    sim, mission = sim_and_mission("smoke", ["--list-modules", str(listing)])
     try:
         wait_until(
             lambda: listing.exists() or any(p.poll() is not None for p in (sim, mission)),

@@ -3,28 +3,15 @@ and exits 1 with the reason, instead of waiting forever on a clock that has stop
 
 import signal
 import subprocess
-import sys
 import time
 
+from _processes import sim_and_mission
 from _wait import wait_until
-
-from tetherkite.app.run import free_udp_ports
 
 
 def test_client_exits_when_the_vehicles_fall_silent(tmp_path):
-    drone, rover = free_udp_ports(2)
-    sim = subprocess.Popen(
-        [sys.executable, "-m", "tetherkite", "sim", "smoke", "--duration", "60"]
-        + ["--drone-ports", f"{drone},0", "--rover-ports", f"{rover},0"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    mission = subprocess.Popen(
-        [sys.executable, "-m", "tetherkite", "mission", "smoke", "--log-dir", str(tmp_path)]
-        + ["--drone", f"udpin:127.0.0.1:{drone}", "--rover", f"udpin:127.0.0.1:{rover}"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    sim, mission = sim_and_mission(
+        "smoke", ["--log-dir", str(tmp_path)], mission_stdout=subprocess.PIPE
     )
     try:
         # flying: rows are being written
