@@ -17,23 +17,22 @@ same run however fast the machine.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import select
 import threading
 import time
-from pathlib import Path
-
-import numpy as np
 
 from tetherkite.autopilot.drone import DroneControl, DronePhysics
 from tetherkite.autopilot.mavlink_drone import DroneMavlink
 from tetherkite.autopilot.mavlink_rover import RoverMavlink
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.rover import RoverControl, RoverPhysics
+from tetherkite.autopilot.truth import TruthRecorder
 from tetherkite.common.geodesy import GeodeticOrigin
 
 TICK0_RESEND_S = 0.2
+# Real time: this far behind the wall clock [s], the schedule is rebased (counted)
+REALTIME_REBASE_S = 0.25
 
 
 # Wheel speed limit of the drive [rad/s]: about 2 m/s on 33 mm wheels, above any speed the
@@ -59,42 +58,6 @@ def rover_physics(world_params) -> RoverPhysics:
     return RoverPhysics(float(r["wheel_radius"]), float(r["wheel_separation"]), MAX_WHEEL_SPEED)
 
 
-class TruthRecorder:
-    """WorldState at each control tick, for truth.npz (arrays named as the fields).
-
-    ``add`` keeps the snapshot itself (a WorldState is immutable and owns its arrays), so a tick
-    costs one append; ``rows`` turns them into per-field lists when asked."""
-
-    def __init__(self):
-        self._ticks: list[tuple] = []
-
-    def add(self, state, drone_mode: int, armed: bool) -> None:
-        self._ticks.append((state, drone_mode, bool(armed)))
-
-    @property
-    def rows(self) -> dict[str, list]:
-        rows: dict[str, list] = {}
-        for state, drone_mode, armed in self._ticks:
-            for f in dataclasses.fields(state):
-                v = getattr(state, f.name)
-                if f.name == "loadcell":
-                    t = np.nan if v is None else float(v.t)
-                    force = np.full(3, np.nan) if v is None else np.asarray(v.force, float)
-                    rows.setdefault("loadcell_t", []).append(t)
-                    rows.setdefault("loadcell_force", []).append(force)
-                    continue
-                rows.setdefault(f.name, []).append(np.asarray(v))
-            rows.setdefault("drone_mode", []).append(drone_mode)
-            rows.setdefault("armed", []).append(armed)
-        return rows
-
-    def save(self, path) -> None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {k: np.asarray(v) for k, v in self.rows.items()}
-        np.savez_compressed(path, **arrays)
-
-
 class Simulator:
     """World + drone firmware (sysid 1) + rover firmware (sysid 2) + a clock.
 
@@ -106,6 +69,10 @@ class Simulator:
     scenario file. ``trace_setpoints`` records (setpoint time_boot_ms, wall time of the physics
     step that first used it) for the latency benchmark. ``origin`` is the geodetic point of
     the world's (0, 0, 0) (PX4 SITL's home by default), for both vehicles' global positions.
+    ``network``: a :class:`tetherkite.common.transport.MemoryNetwork` puts every link in memory,
+    for a driver in the same process (tetherkite.app.inprocess) that calls
+    :meth:`start_lockstep`, :meth:`advance_tick`, :meth:`poll`, :meth:`waiting_for` and
+    :meth:`time_out` itself.
     """
 
     def __init__(
@@ -121,6 +88,7 @@ class Simulator:
         record_truth: bool = True,
         trace_setpoints: bool = False,
         origin: GeodeticOrigin | None = None,
+        network=None,
     ):
         from tetherkite.sim.world import World
 
@@ -133,7 +101,7 @@ class Simulator:
         self.dt = 1.0 / float(world_params.physics_hz)
         base = 0.0 if lockstep else None
         self.drone = DroneControl(drone_physics(world_params), self.params)
-        self.rover = RoverControl(rover_physics(world_params), self.params)
+        self.rover = RoverControl(rover_physics(world_params), self.params, world_params.winch)
         self.vehicles = (self.drone, self.rover)
         # both vehicles' positions are LOCAL_NED about one geodetic origin ([world] origin)
         self.origin = origin or GeodeticOrigin()
@@ -143,6 +111,8 @@ class Simulator:
             unix_time_base=base,
             lockstep_markers=self.lockstep,
             origin=self.origin,
+            network=network,
+            physics_hz=float(world_params.physics_hz),
         )
         self.drone_mavlink = DroneMavlink(self.drone, drone_ports, **edge)
         self.rover_mavlink = RoverMavlink(self.rover, rover_ports, **edge)
@@ -159,7 +129,8 @@ class Simulator:
         for v in self.vehicles:
             v.observe(state)
         self.state = state
-        self._fds = [lk.sock for m in self.mavlink for lk in m.links]
+        # the sockets to wait on (none on a memory network: its driver never waits)
+        self._fds = [lk.sock for m in self.mavlink for lk in m.links if lk.sock is not None]
 
     # -- addresses ----------------------------------------------------------------------
     def listening(self) -> dict[str, list[tuple[str, int, int]]]:
@@ -193,6 +164,7 @@ class Simulator:
         left, right = self.rover.control(self.dt)
         world.set_rover_brake(self.rover.brake())
         world.set_wheel_speeds(float(left), float(right))
+        self.rover.actuate_winch(world, self.dt)
         world.step()
         self.steps += 1
         state = world.state()
@@ -234,9 +206,19 @@ class Simulator:
             last[0] = now
 
     def _run_realtime(self, end: float, stop: threading.Event, progress: bool) -> None:
+        """Physics paced to the wall clock: step n of the run is due at ``wall0 + n * dt``, n an
+        integer (a product, not a running sum: no float error builds up over hours).
+
+        Far behind (more than REALTIME_REBASE_S late: a suspended or overloaded machine) the
+        schedule is moved to now instead of bursting steps to catch up; each such jump is counted
+        in ``realtime_rebases`` and its wall time summed in ``realtime_rebased_s``, so a run that
+        lost time says so. ``realtime_drift_s``: wall time minus sim time run, at the end."""
         wall0, t0 = time.monotonic(), self.t
-        last = [wall0]
+        start, last = wall0, [wall0]
         n = 0
+        self.realtime_rebases = 0
+        self.realtime_rebased_s = 0.0
+        self.realtime_drift_s = 0.0
         while not stop.is_set() and self.t < end - 1e-9:
             deadline = wall0 + n * self.dt
             while True:
@@ -253,29 +235,59 @@ class Simulator:
             if int(math.floor(self.t * self.control_hz + 1e-9)) > k_before:
                 self._record_tick()
             lag = time.monotonic() - (wall0 + n * self.dt)
-            if lag > 0.25:
-                # far behind (slow machine): rebase instead of bursting steps to catch up
-                wall0 += lag
+            if lag > REALTIME_REBASE_S:
+                # far behind: rebase (counted) instead of bursting steps to catch up
+                self.realtime_rebases += 1
+                self.realtime_rebased_s += lag
+                wall0, n = time.monotonic(), 0
             if progress:
-                self._progress(wall0, t0, last)
+                self._progress(start, t0, last)  # rtf over the whole run, rebases and all
+        self.realtime_drift_s = time.monotonic() - start - (self.t - t0)
+
+    # -- lockstep, one part at a time (the UDP loop below and tetherkite.app.inprocess) ------
+    def start_lockstep(self) -> None:
+        """What the vehicles say before tick 0: every stream due at t = 0."""
+        for m in self.mavlink:
+            m.publish_due(self.t)
+
+    def advance_tick(self) -> int:
+        """Step physics to tick ``self.tick``'s time t_k, send that tick's telemetry with the
+        markers last, record the truth; returns the tick's time_boot_ms."""
+        t_k = self._tick_time(self.tick)
+        for m in self.mavlink:
+            m.begin_batch()  # the tick's telemetry leaves in one go, marker last
+        while self.t < t_k - 1e-9:
+            self.physics_step()
+        for m in self.mavlink:
+            m.tick_marker(t_k)
+            m.flush()
+        # after the tick has left: the client computes meanwhile (same snapshot either way)
+        self._record_tick()
+        return int(round(1000.0 * t_k))
+
+    def waiting_for(self, tick_ms: int) -> set[int]:
+        """The present vehicles (0 drone, 1 rover) still waiting for their tick setpoint; the
+        vehicles that have it count as present again."""
+        got = {i for i, m in enumerate(self.mavlink) if m.last_setpoint_ms == tick_ms}
+        for i in got:
+            self._absent.discard(i)
+            self._answered = True
+        return {0, 1} - got - self._absent
+
+    def time_out(self, tick_ms: int, waiting: set[int]) -> None:
+        """The vehicles in ``waiting`` got no tick setpoint: counted, reported, and not waited
+        for again until they send one."""
+        self.lockstep_timeouts += 1
+        self._absent |= waiting
+        for i in waiting:
+            self.mavlink[i].statustext(f"Lockstep: tick {tick_ms} ms timed out", 4)
 
     def _run_lockstep(self, end: float, stop: threading.Event, progress: bool) -> None:
         wall0, t0 = time.monotonic(), self.t
         last = [wall0]
-        for m in self.mavlink:
-            m.publish_due(self.t)
+        self.start_lockstep()
         while not stop.is_set():
-            t_k = self._tick_time(self.tick)
-            for m in self.mavlink:
-                m.begin_batch()  # the tick's telemetry leaves in one go, marker last
-            while self.t < t_k - 1e-9:
-                self.physics_step()
-            tick_ms = int(round(1000.0 * t_k))
-            for m in self.mavlink:
-                m.tick_marker(t_k)
-                m.flush()
-            # after the tick has left: the client computes meanwhile (same snapshot either way)
-            self._record_tick()
+            tick_ms = self.advance_tick()
             if self.t >= end - 1e-9:
                 break
             self._wait_setpoints(tick_ms, stop)
@@ -296,11 +308,7 @@ class Simulator:
         while not stop.is_set():
             if ready:
                 self.poll(ready)
-            got = {i for i, m in enumerate(self.mavlink) if m.last_setpoint_ms == tick_ms}
-            for i in got:
-                self._absent.discard(i)
-                self._answered = True
-            waiting = {0, 1} - got - self._absent
+            waiting = self.waiting_for(tick_ms)
             if not waiting:
                 return
             now = time.monotonic()
@@ -317,10 +325,7 @@ class Simulator:
                 ready = select.select(fds, [], [], max(0.0, min(resend - now, 0.05)))[0]
                 continue
             if now - started >= timeout:
-                self.lockstep_timeouts += 1
-                self._absent |= waiting
-                for i in waiting:
-                    self.mavlink[i].statustext(f"Lockstep: tick {tick_ms} ms timed out", 4)
+                self.time_out(tick_ms, waiting)
                 return
             ready = select.select(fds, [], [], min(timeout - (now - started), 0.05))[0]
 

@@ -37,6 +37,7 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from tetherkite.autopilot.clock import SimClock
 from tetherkite.autopilot.commander import Result
 from tetherkite.autopilot.control import VehicleControl
 from tetherkite.autopilot.link import UdpLink
@@ -66,6 +67,8 @@ CAPABILITIES = (
 )
 # Handled before the target check, whoever they are addressed to
 UNADDRESSED = frozenset({"HEARTBEAT", "RADIO_STATUS", "TIMESYNC"})
+# The world's default physics rate [Hz] (tetherkite.sim.params), for a vehicle not told its own
+DEFAULT_PHYSICS_HZ = 240.0
 # PX4 SITL's simulated receiver: SIM_GPS_USED satellites (sensor_gps_sim, default 10)
 DEFAULT_SATELLITES = 10
 
@@ -131,6 +134,8 @@ class MavlinkVehicle:
         unix_time_base: float | None = None,
         lockstep_markers: bool = False,
         origin: GeodeticOrigin | None = None,
+        network=None,
+        physics_hz: float | None = None,
     ):
         self.control = control
         self.sysid = sysid
@@ -143,6 +148,8 @@ class MavlinkVehicle:
         # half of its sends (each datagram to a closed port also costs an ICMP round). The mode
         # goes by the port's place, so a missing ground-station port leaves the offboard one's.
         self._link_args = dict(bind=bind, signing_key=signing_key)
+        if network is not None:  # a MemoryNetwork (tetherkite.common.transport): one process
+            self._link_args["network"] = network
         self.links: list[UdpLink] = []
         for i, p in enumerate(ports):
             if p:
@@ -168,6 +175,9 @@ class MavlinkVehicle:
         }
         # time_unix_usec: wall clock in real time; a fixed base in lockstep keeps runs identical
         self.unix_time_base = time.time() if unix_time_base is None else unix_time_base
+        self._unix_base_us = int(round(self.unix_time_base * 1e6))
+        # the time fields from the integer step count (exact after any number of steps)
+        self.clock = SimClock(physics_hz or DEFAULT_PHYSICS_HZ)
         self.lockstep_markers = lockstep_markers
         self.invalid_setpoints = 0
         self.ignored_messages = 0
@@ -191,7 +201,7 @@ class MavlinkVehicle:
     # -- sending ---------------------------------------------------------------------------
     @property
     def time_boot_ms(self) -> int:
-        return int(round(self.now * 1000.0))
+        return self.clock.ms_at(self.now)
 
     def send(self, msg, link: UdpLink | None = None) -> None:
         for lk in [link] if link is not None else self.links:
@@ -257,7 +267,7 @@ class MavlinkVehicle:
         )
 
     def _msg_SYSTEM_TIME(self):
-        unix_us = int(round((self.unix_time_base + self.now) * 1e6))
+        unix_us = self._unix_base_us + self.clock.usec_at(self.now)
         return mavlink2.MAVLink_system_time_message(unix_us, self.time_boot_ms)
 
     def _msg_AUTOPILOT_VERSION(self):
@@ -377,7 +387,7 @@ class MavlinkVehicle:
         kind = msg.get_type()
         if kind in UNADDRESSED:
             if kind == "TIMESYNC" and msg.tc1 == 0:
-                link.send(mavlink2.MAVLink_timesync_message(int(now * 1e9), msg.ts1))
+                link.send(mavlink2.MAVLink_timesync_message(self.clock.ns_at(now), msg.ts1))
             return
         if getattr(msg, "target_system", 0) not in (0, self.sysid):
             return

@@ -9,6 +9,7 @@ lockstep runs are deterministic however fast the machine.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
@@ -63,13 +64,13 @@ class CommandQueue:
             )
             p.sent_at, p.tries = now, p.tries + 1
 
-    def settle(self, acks: Callable[[str], dict[int, list[int]]]) -> None:
+    def settle(self, acks: Callable[[str], dict[int, deque[int]]]) -> None:
         """Take one waiting COMMAND_ACK result per pending command (``acks(link)`` maps command
         ids to the results received, oldest first)."""
         keep = []
         for p in self.pending:
             queue = acks(p.link).get(p.command)
-            result = queue.pop(0) if queue else None
+            result = queue.popleft() if queue else None
             if result is None or result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
                 keep.append(p)
             elif result != mavlink.MAV_RESULT_ACCEPTED:

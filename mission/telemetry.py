@@ -9,12 +9,18 @@ the state is cleared and the jump accepted.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from tetherkite.common.px4_modes import Mode
+
+#: COMMAND_ACK results kept per command id until the command queue takes them
+ACKS_KEPT = 16
+#: STATUSTEXT lines kept (the newest)
+STATUSTEXT_KEPT = 64
 
 
 @dataclass
@@ -52,8 +58,10 @@ class VehicleState:
     marker_ms: int | None = None
     time_s: float = 0.0
     params: dict[str, float] = field(default_factory=dict)
-    acks: dict[int, list[int]] = field(default_factory=dict)  # command -> results, in order
-    statustext: list[str] = field(default_factory=list)
+    # command -> results not yet taken, oldest first; bounded (ACKS_KEPT per command, and the
+    # last STATUSTEXT_KEPT texts) so hours of unsolicited acks and notices never grow memory
+    acks: dict[int, deque[int]] = field(default_factory=dict)
+    statustext: deque[str] = field(default_factory=lambda: deque(maxlen=STATUSTEXT_KEPT))
     stale_dropped: int = 0
     restarts: int = 0
 
@@ -129,7 +137,9 @@ class VehicleState:
         elif kind == "PARAM_VALUE":
             self.params[msg.param_id.rstrip("\x00")] = float(msg.param_value)
         elif kind == "COMMAND_ACK":
-            self.acks.setdefault(msg.command, []).append(msg.result)
+            self.acks.setdefault(int(msg.command) & 0xFFFF, deque(maxlen=ACKS_KEPT)).append(
+                msg.result
+            )
         elif kind == "STATUSTEXT":
             self.statustext.append(msg.text.rstrip("\x00"))
 

@@ -10,7 +10,9 @@ How long it runs: in real time until stopped (SIGINT / SIGTERM), whatever the sc
 ``duration``, as PX4 SITL does (a ground station must not see the vehicle vanish); ``--duration``
 sets an end. In lockstep it ends at the scenario's ``duration`` (or ``--duration``): a lockstep
 run is a batch run whose client flies that long. The ground truth is recorded only with
-``--truth-out`` (it keeps every control tick: a sim left running would grow without bound).
+``--truth-out``: every control tick, streamed to a spool folder beside the file in chunks
+(tetherkite.autopilot.truth), so memory stays flat however long it runs; truth.npz is written at
+the end, atomically.
 """
 
 from __future__ import annotations
@@ -94,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         record_truth=bool(args.truth_out),
         origin=scenario.origin,
     )
+    if sim.truth is not None:
+        sim.truth.spool_beside(args.truth_out)  # streamed next to the target, not in memory
     stop = threading.Event()
 
     def _stop(signum, _frame):
@@ -116,8 +120,20 @@ def main(argv: list[str] | None = None) -> int:
             f"invalid setpoints {sum(m.invalid_setpoints for m in sim.mavlink)}",
             flush=True,
         )
+        if not args.lockstep:
+            # the real-time clock's account: schedule jumps (far behind) and the lag at the end
+            print(
+                f"sim: real time: rebased {getattr(sim, 'realtime_rebases', 0)} times "
+                f"({getattr(sim, 'realtime_rebased_s', 0.0):.3f} s skipped), "
+                f"wall drift {1000.0 * getattr(sim, 'realtime_drift_s', 0.0):.3f} ms, "
+                f"bad datagrams {sum(lk.bad_data for m in sim.mavlink for lk in m.links)}",
+                flush=True,
+            )
         if args.truth_out and sim.truth is not None:
-            sim.truth.save(args.truth_out)
+            try:
+                sim.truth.save(args.truth_out)
+            finally:
+                sim.truth.close()
             print(f"sim: truth written to {args.truth_out}", flush=True)
         sim.close()
     return 0
