@@ -26,6 +26,10 @@ LINK_MODES = (ONBOARD, NORMAL)
 #: onboard mode streams GPS_RAW_INT "unlimited": every new sample, hence this rate.
 GPS_SAMPLE_HZ = 8.0
 
+#: WINCH_STATUS [Hz] on every link (the rover's winch): PX4's mavlink module has no winch stream,
+#: this is the rate issue 15 asks for (ArduPilot streams it in an SRx_EXTRA group).
+WINCH_STATUS_HZ = 10.0
+
 #: Default rates [Hz] per link mode, from mavlink_main.cpp's streams_mode_onboard and
 #: streams_mode_normal. HEARTBEAT is configured at 1 Hz on every link (Mavlink::task_main). A
 #: stream a mode does not list is off there (0) but can be switched on by SET_MESSAGE_INTERVAL.
@@ -45,6 +49,7 @@ PX4_STREAM_HZ: dict[str, dict[str, float]] = {
         "HOME_POSITION": 0.5,
         "BATTERY_STATUS": 0.5,
         "SYSTEM_TIME": 1.0,
+        "WINCH_STATUS": WINCH_STATUS_HZ,
     },
     NORMAL: {
         "HEARTBEAT": 1.0,
@@ -60,6 +65,7 @@ PX4_STREAM_HZ: dict[str, dict[str, float]] = {
         "EXTENDED_SYS_STATE": 1.0,
         "HOME_POSITION": 0.5,
         "BATTERY_STATUS": 0.5,
+        "WINCH_STATUS": WINCH_STATUS_HZ,
     },
 }
 

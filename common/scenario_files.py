@@ -28,6 +28,7 @@ TOP_LEVEL_KEYS = frozenset(
         "rover",
         "drone",
         "tether",
+        "winch",
         "loadcell",
         "wind",
         "autopilot",

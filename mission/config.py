@@ -77,3 +77,14 @@ class MissionConfig(_Strict):
     mission_stop_at: float | None = Field(
         None, gt=0, description="s: the client stops sending, as a dead client would"
     )
+    # the client's model of the tether, for the equilibrium geometry (Eq. 4-8 with K = EA / l)
+    tether_length: float = Field(5.0, gt=0, description="m, l_ref: the length K is given at")
+    tether_stiffness: float = Field(20.0, gt=0, description="N/m, K_ref at tether_length")
+    winch_initial_length: float | None = Field(
+        None, gt=0, description="m, the length out at the start when the rover has a winch"
+    )
+
+    @property
+    def initial_tether_length(self) -> float:
+        """The length out before the first WINCH_STATUS: the winch's start, else l_ref."""
+        return self.winch_initial_length or self.tether_length

@@ -8,6 +8,13 @@ Kalman-filtered tether force (``ForceEstimator``) is fed the load-cell samples a
 The force loop runs from the first tick its inputs are all there, not only once the rover's path
 has started: a drone whose OFFBOARD is accepted before the rover's must already get the
 tether-holding attitude and thrust, not a level hover that lets it sink.
+
+The tether's length out l is the one the rover's WINCH_STATUS last reported (the configured
+length before that, or without a winch); the equilibrium geometry follows it
+(:func:`tetherkite.mission.controllers.tether_equilibrium`, Eq. 4-8 with K(l) = K_ref l_ref / l).
+Once the tether has parted the force loop stops: the setpoint is level at the hover collective,
+which the drone ignores once its landing (asked by ``tetherkite.mission.vehicles``) is engaged,
+and which keeps it from climbing at the tethered collective meanwhile.
 """
 
 from __future__ import annotations
@@ -19,7 +26,13 @@ import numpy as np
 
 from tetherkite.common import frames
 from tetherkite.mission.config import MissionConfig
-from tetherkite.mission.controllers import AttitudeCommand, ControlInputs, make_controller
+from tetherkite.mission.controllers import (
+    AttitudeCommand,
+    ControlInputs,
+    TetherEquilibrium,
+    make_controller,
+    tether_equilibrium,
+)
 from tetherkite.mission.force_estimator import ForceEstimator
 from tetherkite.mission.path import PathPoint, desired, reference_velocity
 from tetherkite.mission.telemetry import LoadCellSample, VehicleState
@@ -50,6 +63,8 @@ class StepOutput:
     point: PathPoint | None  # the rover's path point, once the path runs
     ref_vel: np.ndarray  # rover reference velocity in the plane, W, m/s
     rover_yaw: float
+    equilibrium: TetherEquilibrium | None = None  # Eq. 4-8 at the tether's length out
+    tether_parted: bool = False  # the rover reported the tether parted: no force loop
 
 
 class ControlStep:
@@ -61,6 +76,18 @@ class ControlStep:
         self.estimator = ForceEstimator(cfg.controller.estimator)
         self._last_ref_vel = np.zeros(2)
         self._last_cmd: AttitudeCommand | None = None
+        self.equilibrium = self._equilibrium(cfg.initial_tether_length)
+
+    def _equilibrium(self, length: float) -> TetherEquilibrium:
+        c = self.cfg
+        k = c.controller
+        return tether_equilibrium(length, k.T_eq, k.alpha_eq, c.tether_stiffness, c.tether_length)
+
+    def follow_length(self, length: float) -> TetherEquilibrium:
+        """The equilibrium at the tether's length out ``length`` [m] (a WINCH_STATUS's)."""
+        if math.isfinite(length) and length > 0 and length != self.equilibrium.length:
+            self.equilibrium = self._equilibrium(length)
+        return self.equilibrium
 
     def absorb(self, samples: list[LoadCellSample]) -> None:
         """Feed the rover's load-cell samples (force on the rover, NED) to the Kalman filter."""
@@ -75,13 +102,18 @@ class ControlStep:
         started: bool,
         path_t: float | None,
         fresh: bool,
+        winch=None,
     ) -> StepOutput:
         """One tick at vehicle time ``t``.
 
         ``started``: the vehicles have been asked for control (past the first tick); ``path_t``:
         seconds since the rover's path started, or None before; ``fresh``: telemetry is recent
-        (when it is not, the last command is held rather than guessed)."""
+        (when it is not, the last command is held rather than guessed); ``winch``: the rover's
+        ``tetherkite.mission.vehicles.WinchTelemetry`` (None: no winch)."""
         cfg = self.cfg
+        parted = winch is not None and winch.parted
+        if winch is not None:
+            self.follow_length(winch.length)
         dt = 1.0 / cfg.control_hz
         force, force_rate = self.estimator.estimate(t)
         drone_pos, drone_vel = world_vector(drone.pos_ned), world_vector(drone.vel_ned)
@@ -122,9 +154,10 @@ class ControlStep:
             and np.all(np.isfinite(drone_vel))
             and math.isfinite(yaw)
             and fresh
+            and not parted
         )
         cmd = self.controller.step(inputs, dt) if ready else None
-        if cmd is None and self._last_cmd is not None and not fresh:
+        if cmd is None and self._last_cmd is not None and not fresh and not parted:
             cmd = self._last_cmd  # blind for a moment: keep the last command, do not guess
         self._last_cmd = cmd
         if cmd is None:
@@ -137,4 +170,6 @@ class ControlStep:
             att = (cmd.roll, cmd.pitch, cmd.yaw if cmd.yaw is not None else yaw)
             yaw_rate = cmd.yaw_rate
             thrust = min(1.0, max(0.0, cmd.thrust_force / max_thrust))
-        return StepOutput(inputs, cmd, att, yaw_rate, thrust, point, ref_vel, rover_yaw)
+        return StepOutput(
+            inputs, cmd, att, yaw_rate, thrust, point, ref_vel, rover_yaw, self.equilibrium, parted
+        )

@@ -37,8 +37,8 @@ from tetherkite.common.frames import from_heading, paper_rotation, to_heading, w
 from tetherkite.mission import adaptive
 from tetherkite.mission.control_config import ControllerConfig
 from tetherkite.mission.explain import explain
-from tetherkite.mission.fuzzy import build_axis
 from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
+from tetherkite.mission.fuzzy_rules import axis_tables
 
 
 @dataclass(frozen=True)
@@ -86,6 +86,38 @@ def equilibrium_pitch(T_eq: float, alpha_eq: float, m: float, g: float) -> float
 def equilibrium_thrust(T_eq: float, alpha_eq: float, m: float, g: float) -> float:
     """Eq. 7: F^eq = sqrt((T cos a)^2 + (T sin a + m g)^2)."""
     return math.hypot(T_eq * math.cos(alpha_eq), T_eq * math.sin(alpha_eq) + m * g)
+
+
+@dataclass(frozen=True)
+class TetherEquilibrium:
+    """The equilibrium of Eq. 4-8 on an elastic tether of length out ``length`` l [m].
+
+    The force balance (Eq. 4-7: T_eq, alpha_eq, theta_eq, F_eq) does not involve l: a drone can
+    hold the same tension at the same angle on any length, so the controllers' T^eq, theta^eq and
+    F^eq stay. What follows l is the geometry: the rope's stiffness K(l) = K_ref l_ref / l (EA / l)
+    and the drone's expected offset from the rover's anchor, the tether stretched to
+    ``reach`` = l + T_eq / K(l) leaning at alpha_eq: (reach cos alpha_eq, reach sin alpha_eq) =
+    (``horizontal``, ``vertical``) [m]."""
+
+    length: float
+    stiffness: float
+    reach: float
+    horizontal: float
+    vertical: float
+
+
+def tether_equilibrium(
+    length: float, T_eq: float, alpha_eq: float, K_ref: float, l_ref: float
+) -> TetherEquilibrium:
+    """:class:`TetherEquilibrium` at length ``length`` [m] of a tether whose stiffness is
+    ``K_ref`` [N/m] at ``l_ref`` [m] (the paper's 20 N/m at 5 m)."""
+    if not (length > 0 and K_ref > 0 and l_ref > 0):
+        raise ValueError(f"expected positive length, K_ref, l_ref, got {length}, {K_ref}, {l_ref}")
+    k = K_ref * l_ref / length
+    reach = length + T_eq / k
+    return TetherEquilibrium(
+        length, k, reach, reach * math.cos(alpha_eq), reach * math.sin(alpha_eq)
+    )
 
 
 def _check_inputs(inp: ControlInputs, dt: float) -> None:
@@ -176,8 +208,8 @@ class FuzzyController(_Base):
 
     def __init__(self, cfg: ControllerConfig, drone_mass: float, g: float = 9.81, wind=False):
         super().__init__(cfg, drone_mass, g)
-        self.pitch_fz = CompiledFuzzy(build_axis("pitch", cfg.pitch))
-        self.yaw_fz = CompiledFuzzy(build_axis("yaw", cfg.yaw))
+        self.pitch_fz = CompiledFuzzy(axis_tables("pitch", cfg.pitch))
+        self.yaw_fz = CompiledFuzzy(axis_tables("yaw", cfg.yaw))
         self.wind = _make_wind_estimator(cfg, drone_mass, "momentum") if wind else None
 
     def _wind_update(self, inp: ControlInputs, dt: float) -> np.ndarray:

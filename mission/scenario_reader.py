@@ -12,6 +12,8 @@ modules). From the file it takes:
 | ``[faults] mission_stop_at``  | ``mission_stop_at`` |
 | ``[world] gravity``           | ``gravity`` (g of Eq. 6-8) |
 | ``[drone] mass``              | ``drone_mass`` (m of Eq. 6-8) |
+| ``[tether] length, stiffness`` | ``tether_length``, ``tether_stiffness`` (l_ref, K_ref) |
+| ``[winch] initial_length``    | ``winch_initial_length`` (the length out at the start) |
 
 A drone mass left out of the file is the airframe's own: for the simulated variants the mass in
 the sim's URDF (read as XML from the installed assets folder, no simulator module loaded); for a
@@ -39,6 +41,9 @@ _LOCATIONS: dict[str, tuple[str, ...]] = {
     "gravity": ("world", "gravity"),
     "path": ("path",),
     "controller": ("controller",),
+    "tether_length": ("tether", "length"),
+    "tether_stiffness": ("tether", "stiffness"),
+    "winch_initial_length": ("winch", "initial_length"),
 }
 
 

@@ -12,16 +12,25 @@ same port is ignored), and folds that system's telemetry into its ``VehicleState
   then ask both vehicles for OFFBOARD;
 - ``offboard``: wait for every command to be accepted;
 - ``fly``: the rover's path runs; ``done``: the client stops.
+
+The rover's winch (``WinchTelemetry``): WINCH_STATUS gives the tether's length out, speed and
+tension (sent in kg, kept here in N: kg x g_0), and whether the tether has parted (the
+MAV_WINCH_STATUS_ABANDON_LINE flag, or the rover's STATUSTEXT "Tether parted ..."). Once it has,
+``TakeControl`` hands the drone to its own landing: MAV_CMD_NAV_LAND (PX4's AUTO.LAND, which holds
+the position where it was engaged and sinks at MPC_LAND_SPEED), re-sent until accepted.
 """
 
 from __future__ import annotations
 
+import math
 import select
 import time
+from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from tetherkite.common.px4_modes import AutoSubMode, MainMode
+from tetherkite.common.transport import UDP
 from tetherkite.mission.commands import CommandQueue
 from tetherkite.mission.config import MissionConfig
 from tetherkite.mission.errors import MissionError
@@ -29,22 +38,66 @@ from tetherkite.mission.link import MavLink
 from tetherkite.mission.telemetry import VehicleState
 
 NAMES = ("drone", "rover")
+#: kilogram-force [N]: WINCH_STATUS.tension is in kg
+G0 = 9.80665
+#: MAV_WINCH_STATUS_ABANDON_LINE (current common.xml; not in pymavlink 2.4.50's copy): the line
+#: is gone, as the rover reports a parted tether
+MAV_WINCH_STATUS_ABANDON_LINE = 1024
+PARTED_TEXT = "Tether parted"
+
+
+@dataclass
+class WinchTelemetry:
+    """What the rover has said of its winch and the tether: the last WINCH_STATUS (``t`` its
+    time [s], ``length`` [m], ``speed`` [m/s, + paying out], ``tension`` [N], ``status`` flags)
+    and ``parted_at`` (vehicle time [s] at which the client learnt that the tether parted, or
+    None) with the rover's ``parted_text``."""
+
+    t: float = -math.inf
+    length: float = math.nan
+    speed: float = math.nan
+    tension: float = math.nan
+    status: int = 0
+    parted_at: float | None = None
+    parted_text: str = ""
+
+    def handle(self, msg, now: float) -> None:
+        kind = msg.get_type()
+        if kind == "WINCH_STATUS":
+            t = msg.time_usec / 1e6
+            if t <= self.t:
+                return  # a duplicate or reordered datagram
+            self.t, self.length, self.speed = t, float(msg.line_length), float(msg.speed)
+            self.tension, self.status = float(msg.tension) * G0, int(msg.status)
+            if self.status & MAV_WINCH_STATUS_ABANDON_LINE and self.parted_at is None:
+                self.parted_at = t
+        elif kind == "STATUSTEXT":
+            text = msg.text.rstrip("\x00")
+            if text.startswith(PARTED_TEXT) and self.parted_at is None:
+                self.parted_at, self.parted_text = now, text
+
+    @property
+    def parted(self) -> bool:
+        return self.parted_at is not None
 
 
 class Vehicles:
     """The drone's and the rover's links and what each has reported."""
 
-    def __init__(self, cfg: MissionConfig, signing_key: bytes | None):
+    def __init__(self, cfg: MissionConfig, signing_key: bytes | None, network=UDP):
         src = (cfg.link.source_system, cfg.link.source_component)
         self.links = {
-            "drone": MavLink(cfg.link.drone, *src, signing_key=signing_key),
-            "rover": MavLink(cfg.link.rover, *src, signing_key=signing_key),
+            "drone": MavLink(cfg.link.drone, *src, signing_key=signing_key, network=network),
+            "rover": MavLink(cfg.link.rover, *src, signing_key=signing_key, network=network),
         }
         self.state = {name: VehicleState() for name in NAMES}
+        self.winch = WinchTelemetry()
 
     def pump(self, timeout: float) -> None:
         """Wait up to `timeout` wall seconds for datagrams, then fold in everything waiting."""
-        ready, _, _ = select.select(list(self.links.values()), [], [], max(0.0, timeout))
+        # timeout 0 reads every link anyway: no select (a memory link has nothing to wait on)
+        links = list(self.links.values())
+        ready = select.select(links, [], [], max(0.0, timeout))[0] if timeout != 0.0 else ()
         for name, link in self.links.items():
             if link in ready or timeout == 0.0:
                 for msg in link.poll():
@@ -62,6 +115,8 @@ class Vehicles:
         if sysid != st.sysid:
             return  # another system on the same port (a GCS, a stranger): not our vehicle
         st.handle(msg)
+        if name == "rover" and msg.get_type() in ("WINCH_STATUS", "STATUSTEXT"):
+            self.winch.handle(msg, st.time_s)
 
     def connected(self) -> bool:
         return all(s.sysid is not None for s in self.state.values())
@@ -98,6 +153,7 @@ class TakeControl:
         self.phase = "init"
         self._phase_t0 = 0.0
         self.path_t0: float | None = None
+        self.landing_asked = False
 
     def _stream_requests(self) -> list[tuple[str, int, float]]:
         """SET_MESSAGE_INTERVAL requests (link, message id, interval µs; -1 stops a stream).
@@ -160,6 +216,11 @@ class TakeControl:
                 self.phase = "offboard"
         elif self.phase == "offboard" and not self.commands:
             self.phase, self.path_t0 = "fly", t
+        if self.vehicles.winch.parted and not self.landing_asked and self.phase != "init":
+            # the tether law has nothing to lean on: the drone lands by itself (PX4 AUTO.LAND)
+            self.landing_asked = True
+            nan = math.nan
+            ask("LAND", "drone", mavlink.MAV_CMD_NAV_LAND, nan, nan, nan, nan, nan, nan, nan)
 
     def send_commands(self, t: float) -> None:
         for link, msg in self.commands.due(t, self.vehicles.target):

@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from tetherkite.common.config_errors import FieldError
 from tetherkite.sim.vehicles import drone_properties, rover_properties
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
@@ -94,7 +95,9 @@ class TetherParams(_Model):
     """Elastic tether: a chain of ``segments`` rigid links in series with a Kelvin-Voigt element.
 
     ``stiffness`` K [N/m] and ``damping`` C [N s/m] are the paper's (§6.1: 20 and 1), ``length``
-    l [m] the unstretched length (5).
+    l [m] the unstretched length (5). With a ``[winch]``, ``length`` is the reference length of
+    K and C (K(l) = K length / l, ``stiffness_at``) and the run starts at
+    ``winch.initial_length``. ``breaking_load`` [N]: the rated load, above which it parts.
 
     Why N = 5 by default. Accuracy does not ask for more: the chain is one multibody whose joints
     hold exactly, so the pull and velocity-step tests measure the same K = 19.84 N/m (-0.8 %) and C
@@ -116,6 +119,79 @@ class TetherParams(_Model):
     drag_coefficient: NonNegFloat = 1.2  # C_d of the links' cross-flow drag (a cylinder); 0 = off
     diameter: PositiveFloat = 0.003  # m, for the drag area
     solver_iterations: Annotated[int, Field(ge=1, le=1000)] = 10
+    #: N, the rated load: above it the tether parts (``tetherkite.sim.winch``); None: never
+    breaking_load: PositiveFloat | None = None
+
+    def stiffness_at(self, length: float) -> float:
+        """K(l) = K l_ref / l [N/m]: a rope's EA / l, the paper's K at l_ref = ``length``."""
+        return self.stiffness if length == self.length else self.stiffness * self.length / length
+
+    def damping_at(self, length: float) -> float:
+        """C(l) = C l_ref / l [N s/m]: a Kelvin-Voigt rod's eta A / l."""
+        return self.damping if length == self.length else self.damping * self.length / length
+
+
+class WinchWaypoint(_Model):
+    """One point of a scripted length schedule: the length [m] wanted at time t [s]."""
+
+    t: NonNegFloat
+    length: PositiveFloat
+
+
+class WinchParams(_Model):
+    """``[winch]``: a drum on the rover that pays out and reels in the tether (past the paper,
+    §6.1: "we do not use a winch system"; ``tetherkite.sim.winch``).
+
+    Lengths are the unstretched length out l [m]. With a winch the tether's K and C scale with
+    it as a rope's do, K(l) = K_ref l_ref / l, C(l) = C_ref l_ref / l (EA / l and eta A / l),
+    where K_ref, C_ref are ``tether.stiffness`` and ``tether.damping`` at the reference length
+    l_ref = ``tether.length`` (the paper's K = 20 N/m, C = 1 N s/m at 5 m); the run starts at
+    ``initial_length``. The motor's line speed is limited to ``max_speed`` [m/s] and changes by
+    at most ``max_acceleration`` [m/s^2]; it holds at most ``torque_limit`` [N m] on a drum of
+    ``drum_radius`` [m], so a line tension above torque_limit / drum_radius back-drives it.
+
+    ``schedule`` is data for the rover's firmware, which plays it by commanding the rate
+    (MAV_CMD_DO_WINCH); the physics never reads it.
+    """
+
+    initial_length: PositiveFloat = 5.0
+    min_length: PositiveFloat = 1.0
+    max_length: PositiveFloat = 10.0
+    max_speed: PositiveFloat = 0.5
+    max_acceleration: PositiveFloat = 1.0
+    torque_limit: PositiveFloat = 1.0
+    drum_radius: PositiveFloat = 0.05
+    schedule: tuple[WinchWaypoint, ...] = ()
+
+    @model_validator(mode="after")
+    def _lengths(self):
+        lo, hi = self.min_length, self.max_length
+        if not lo < hi:
+            raise FieldError("max_length", f"must be > min_length ({lo})", hi)
+        if not lo <= self.initial_length <= hi:
+            raise FieldError(
+                "initial_length", f"must be within [min_length, max_length] = [{lo}, {hi}]",
+                self.initial_length,
+            )  # fmt: skip
+        prev = None
+        for i, wp in enumerate(self.schedule):
+            if prev is not None and not wp.t > prev:
+                raise FieldError(
+                    f"schedule[{i}].t", f"must be > the previous entry's t ({prev})", wp.t
+                )
+            if not lo <= wp.length <= hi:
+                raise FieldError(
+                    f"schedule[{i}].length",
+                    f"must be within [min_length, max_length] = [{lo}, {hi}]",
+                    wp.length,
+                )
+            prev = wp.t
+        return self
+
+    @property
+    def holding_tension(self) -> float:
+        """N, the largest line tension the motor holds: torque_limit / drum_radius."""
+        return self.torque_limit / self.drum_radius
 
 
 class LoadCellParams(_Model):
@@ -219,6 +295,7 @@ class WorldParams(_Model):
     rover: RoverParams = RoverParams()
     drone: DroneParams = DroneParams()
     tether: TetherParams = TetherParams()
+    winch: WinchParams | None = None
     loadcell: LoadCellParams = LoadCellParams()
     wind: list[WindEvent] = []
     rover_start: Vec3 = (0.0, 0.0, 0.0)  # x, y [m], yaw [rad]
@@ -226,11 +303,17 @@ class WorldParams(_Model):
     # at alpha_eq = 70 deg, the tether stretched to l + T_eq / K, the drone along +X_W.
     drone_start: Vec3 | None = None
 
+    def initial_tether_length(self) -> float:
+        """The unstretched length out at the start [m]: ``winch.initial_length``, or
+        ``tether.length`` without a winch."""
+        return self.winch.initial_length if self.winch is not None else self.tether.length
+
     def resolved_drone_start(self) -> tuple[float, float, float]:
         if self.drone_start is not None:
             return self.drone_start
         x, y, _ = self.rover_start
-        reach = self.tether.length + 4.0 / self.tether.stiffness
+        length = self.initial_tether_length()
+        reach = length + 4.0 / self.tether.stiffness_at(length)
         alpha = math.radians(70.0)
         depth = -self.drone.resolved()["tether_attach_z"]
         return (
@@ -258,6 +341,11 @@ def validation_error_lines(err: ValidationError) -> list[str]:
     for e in err.errors():
         loc = [str(p) for p in e["loc"]]
         loc = [p for i, p in enumerate(loc) if not (p in tags and i > 0 and loc[i - 1].isdigit())]
+        cause = e.get("ctx", {}).get("error")
+        if isinstance(cause, FieldError):  # our validators name the exact field
+            path = ".".join([*loc, cause.field])
+            lines.append(f"{path}: {cause.expected}, got {cause.got!r}")
+            continue
         path = ".".join(loc) or "(top)"
         msg = e["msg"].removeprefix("Value error, ")
         lines.append(f"{path}: {msg}, got {e.get('input')!r}")

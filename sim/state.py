@@ -9,7 +9,32 @@ import numpy as np
 
 from tetherkite.sim.loadcell import LoadCellSample
 
-__all__ = ["LoadCellSample", "WorldState"]
+__all__ = ["LoadCellSample", "WinchState", "WorldState"]
+
+#: ``WinchState.break_end``: where the tether parted
+BREAK_NONE, BREAK_ROVER_END, BREAK_DRONE_END = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class WinchState:
+    """The winch and the tether's integrity (``tetherkite.sim.winch``).
+
+    ``length``: the unstretched length out l [m] (``tether.length`` without a winch);
+    ``speed``: its rate [m/s], + paying out (the motor's, or faster while the line back-drives
+    the drum or runs off a relaxed one); ``relaxed``: the drum free-spools; ``broken``: the
+    tether has parted, at ``break_t`` [s] (NaN until then) at ``break_end``: 0 none, 1 the rover
+    end, 2 the drone end. It parts at the rover end (1): the line leaves the drum over its rim
+    and its termination there, the bend and knot where a rope under load is weakest, and the
+    element that carries the paper's elasticity and the load cell are at that end; the chain
+    stays pinned to the drone and hangs from it, and the load cell's input is zero.
+    """
+
+    length: float
+    speed: float
+    relaxed: bool
+    broken: bool
+    break_t: float
+    break_end: int
 
 
 @dataclass(frozen=True)
@@ -31,3 +56,5 @@ class WorldState:
     wind_force: np.ndarray  # wind force on the drone [N]
     loadcell: LoadCellSample | None  # the sample taken in this step, if any
     drone_contact_ground: bool
+    #: the winch and the tether's integrity; None without a winch and a breaking_load
+    winch: WinchState | None = None

@@ -31,6 +31,13 @@ chain's zigzag mode stable under tension (without it N = 5 diverged at 16 N, N =
 A little angular damping (``ANGULAR_DAMPING``) drains what the floor adds, so a slack chain
 comes to rest.
 
+With a winch (``tetherkite.sim.winch``) the element is K(l) = K l_ref / l, C(l) = C l_ref / l
+and gets the rest length r = l - l_chain (the chain is built ``min_length`` long, its links stay
+rigid): T = max(0, K(l) (d - r) + C(l) (d/dt |D - A| - l_dot)), capped at the drum's holding
+tension ``hold``; above ``breaking_load`` the tether parts at the rover end (``parted``: the
+element is no longer applied, the chain stays pinned to the drone). Without one, r = 0, l_dot
+= 0 and the caps are infinite: the model above, to the bit.
+
 The element's force of a step is computed from the state at the step's start and acts over the
 step; ``f_element`` (the state's ``tension_rover``, what the load cell samples) is that force.
 
@@ -141,16 +148,20 @@ class Tether:
         drone_attach_local: np.ndarray,
         drone_mass: float,
         ground_id: int,
+        chain_length: float | None = None,
     ):
         self.cid, self.p, self.dt = cid, params, dt
         self.n = n = params.segments
-        self.seg = seg = params.length / n
+        #: m, the chain's length: ``tether.length``, or a winch's ``min_length`` (the element's
+        #: rest length carries the rest of the line out, ``tetherkite.sim.winch``)
+        self.chain_length = chain_length = params.length if chain_length is None else chain_length
+        self.seg = seg = chain_length / n
         self.m = m = params.mass_per_metre * seg
         self.g = gravity
         self.ground_id = ground_id
         self.drone_id = drone_id
         self.m_total = m * n + drone_mass
-        pts = chain_layout(anchor, drone_attach, params.length, n)
+        pts = chain_layout(anchor, drone_attach, chain_length, n)
         cap = max(seg - 2 * LINK_RADIUS, 1e-4)
         base_shape = p.createCollisionShape(
             p.GEOM_CAPSULE, radius=LINK_RADIUS, height=cap, physicsClientId=cid
@@ -210,7 +221,24 @@ class Tether:
         self.seg_tension = [0.0] * n
         self.drag = [(0.0, 0.0, 0.0)] * n
         self._contact_depth = LINK_RADIUS + CONTACT_MARGIN
+        # the element (``tetherkite.sim.winch`` changes these; as here it is the paper's):
+        self.k, self.c = params.stiffness, params.damping  # K(l), C(l)
+        self.rest = 0.0  # m, rest length r = l - chain_length
+        self.length_out = params.length  # m, unstretched length l (slack below it)
+        self.line_speed = 0.0  # m/s, l_dot (+ paying out)
+        self.hold = math.inf  # N, the most tension the drum holds (torque_limit / drum_radius)
+        self.breaking_load = math.inf if params.breaking_load is None else params.breaking_load
+        self.parted = False  # parted at the rover end: the element is no longer applied
         self.read()
+
+    def set_length(self, length: float, chain_length: float, speed: float) -> None:
+        """The element for an unstretched length l out [m] paid out at ``speed`` [m/s]:
+        K(l), C(l) (``TetherParams.stiffness_at``), rest length l - chain_length."""
+        self.k = self.p.stiffness_at(length)
+        self.c = self.p.damping_at(length)
+        self.rest = length - chain_length
+        self.length_out = length
+        self.line_speed = speed
 
     # -- reading --------------------------------------------------------------------------
     def read(self) -> None:
@@ -246,26 +274,36 @@ class Tether:
     # -- forces ---------------------------------------------------------------------------
     def apply_element(self, rover_id: int, anchor, anchor_vel, drone_end) -> None:
         """Compute the Kelvin-Voigt force and apply it to the rover and the first link.
-        ``drone_end``: position and velocity of the drone's attachment D (for the rate)."""
+        ``drone_end``: position and velocity of the drone's attachment D (for the rate).
+        Capped at ``hold``; above ``breaking_load`` the tether parts (``parted``): no force from
+        this step on."""
+        if self.parted:
+            return
         p0 = self.joints[0]
         dx, dy, dz = p0[0] - anchor[0], p0[1] - anchor[1], p0[2] - anchor[2]
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         if dist < 1e-9:
             self.f_element = (0.0, 0.0, 0.0)
             return
-        tension = self.p.stiffness * dist
-        if self.p.damping > 0:
+        tension = self.k * (dist - self.rest)
+        if self.c > 0:
             d, vd = drone_end
             ex, ey, ez = d[0] - anchor[0], d[1] - anchor[1], d[2] - anchor[2]
             span = math.sqrt(ex * ex + ey * ey + ez * ez)
-            if span > self.p.length:
+            if span > self.length_out:
                 rate = (
                     (vd[0] - anchor_vel[0]) * ex
                     + (vd[1] - anchor_vel[1]) * ey
                     + (vd[2] - anchor_vel[2]) * ez
                 ) / span
-                tension += self.p.damping * rate
+                tension += self.c * (rate - self.line_speed)
         tension = max(tension, 0.0)
+        if tension > self.hold:
+            tension = self.hold
+        if tension > self.breaking_load:
+            self.parted = True
+            self.f_element = (0.0, 0.0, 0.0)
+            return
         s = tension / dist
         f = (s * dx, s * dy, s * dz)
         self.f_element = f

@@ -2,10 +2,11 @@
 
 A ground plane; the rover (``assets/rover.urdf``, differential drive, torque-limited velocity
 motors); the quadrotor (``assets/quadrotor.urdf`` or ``crazyflie.urdf``), driven by four rotor
-speeds; the elastic tether between them (``tetherkite.sim.tether``); wind on the drone
-(``tetherkite.sim.wind``); the rover's load cell (``tetherkite.sim.loadcell``). ``step()`` advances
-1 / physics_hz s with the commands last set; ``state()`` returns a ``WorldState``. Frames: world ENU
-(Z up), bodies FLU.
+speeds; the elastic tether between them (``tetherkite.sim.tether``), optionally on a winch and
+with a rated load (``tetherkite.sim.winch``: ``set_winch_rate``, ``set_winch_relaxed``); wind on
+the drone (``tetherkite.sim.wind``); the rover's load cell (``tetherkite.sim.loadcell``).
+``step()`` advances 1 / physics_hz s with the commands last set; ``state()`` returns a
+``WorldState``. Frames: world ENU (Z up), bodies FLU.
 
 Rotors (paper Eq. 10, "+" layout, ``rotor_positions``): thrust f_i = k_f w_i^2 along +Z_B at rotor
 i, and the yaw moment k_m (w_0^2 - w_1^2 + w_2^2 - w_3^2) about +Z_B; the whole wrench goes in as
@@ -39,6 +40,7 @@ from tetherkite.sim.params import WorldParams, parse_world_params
 from tetherkite.sim.state import WorldState
 from tetherkite.sim.tether import CONTACT_MARGIN, GROUP_CHAIN, GROUP_WORLD, Tether
 from tetherkite.sim.vehicles import asset_path, rover_properties
+from tetherkite.sim.winch import Winch
 from tetherkite.sim.wind import WindField, drag_force
 
 LEFT_WHEEL, RIGHT_WHEEL = 0, 1  # joint indices in rover.urdf
@@ -185,11 +187,19 @@ class World:
         self._drone_reach = 0.5 * math.dist(lo, hi) + CONTACT_MARGIN
 
         anchor = np.array(self.rover_anchor()[0])
+        # a winch (or a rated load) only when the scenario has one: the paper's tether otherwise
+        self.winch: Winch | None = None
+        if prm.winch is not None or prm.tether.breaking_load is not None:
+            self.winch = Winch(prm.winch, prm.tether, self.dt)
+        chain_length = self.winch.chain_length if self.winch is not None else None
         self.tether = Tether(
             cid, prm.tether, self.dt, prm.gravity, anchor, self.drone_id,
             start + self.drone_attach_local, self.drone_attach_local, self.drone_mass,
-            self.ground_id,
+            self.ground_id, chain_length,
         )  # fmt: skip
+        if self.winch is not None:
+            self.winch.advance(self.tether, anchor)  # the element at the initial length
+            self.winch.speed = 0.0
 
         # the chain touches the ground only: pair filters too, since the group mask does not
         # hold for the maximal-coordinate drone
@@ -242,6 +252,26 @@ class World:
             raise ValueError(f"wheel speeds: expected finite rad/s, got {left}, {right}")
         self._wheel_targets = (float(left), float(right))
         self._brake = False
+
+    def set_winch_rate(self, rate: float) -> None:
+        """Winch line speed command [m/s], + pays out (clipped to +-max_speed and slewed by
+        max_acceleration in ``tetherkite.sim.winch``); a no-op without a ``[winch]``."""
+        try:
+            value = float(rate)
+        except (TypeError, ValueError):
+            value = math.nan
+        if isinstance(rate, bool) or not math.isfinite(value):
+            raise ValueError(f"winch rate: expected a finite number [m/s], got {rate!r}")
+        if self.winch is not None and self.winch.wp is not None:
+            self.winch.set_rate(value)
+
+    def set_winch_relaxed(self, on: bool) -> None:
+        """Winch free spool: no motor torque, the line pays out under any tension (a no-op
+        without a ``[winch]``)."""
+        if isinstance(on, float) or on not in (True, False):
+            raise ValueError(f"winch relaxed: expected a bool, got {on!r}")
+        if self.winch is not None and self.winch.wp is not None:
+            self.winch.set_relaxed(bool(on))
 
     def set_rover_brake(self, on: bool) -> None:
         """Brake: hold both wheels at zero speed with ``brake_torque``."""
@@ -357,7 +387,12 @@ class World:
 
         self.tether.apply_drag(prm.air_density, air)
         anchor, anchor_vel = point_on_body(rpos, rq, rv, rw, self._anchor_local)
+        winch = self.winch
+        if winch is not None:
+            winch.advance(self.tether, anchor)
         self.tether.apply_element(self.rover_id, anchor, anchor_vel, (d_end, d_vel))
+        if winch is not None and self.tether.parted and not winch.broken:
+            winch.mark_broken(self.t)  # the state at the step's start pulled past the rating
         p.stepSimulation(physicsClientId=cid)
         self._vehicles = None
         self.step_count += 1
@@ -379,8 +414,10 @@ class World:
         rpos, rq, rv, rw, dpos, dq, dv, dw = self._vehicles or self._read_vehicles()
         tether = self.tether
         pts = np.array(tether.joints)
-        # the element's rest length is 0: draw it from the anchor
-        pts[0] = point_on_body(rpos, rq, rv, rw, self._anchor_local)[0]
+        # the element (rest length 0, or the line paid out beyond the chain): draw it from the
+        # anchor, unless the tether has parted there
+        if not tether.parted:
+            pts[0] = point_on_body(rpos, rq, rv, rw, self._anchor_local)[0]
         contact = False
         if dpos[2] <= self._drone_reach:
             contact = bool(p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=cid))
@@ -407,6 +444,7 @@ class World:
             wind_force=flat[36:39],
             loadcell=self._sample,
             drone_contact_ground=contact,
+            winch=None if self.winch is None else self.winch.state(),
         )
         return self._state
 

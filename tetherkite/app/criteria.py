@@ -8,7 +8,12 @@ which only the mission's log holds. The paper's quantities:
 - tether angle alpha with the ground (Eqs. 4-5: horizontal T cos alpha, vertical T sin alpha),
   taken from the direction of F^m, or from the tether's chord while it is slack;
 - the equilibrium offset of the drone from the rover: the tether stretched to l + T_eq / K
-  leaning at alpha_eq (Eq. 4-6 with the elastic tether of §6.1).
+  leaning at alpha_eq (Eq. 4-6 with the elastic tether of §6.1); with a winch, l is the length
+  out at each sample (truth ``winch_length``) and K = K(l) = K_ref l_ref / l.
+
+With a winch or a rated load the truth carries ``winch_*`` arrays; ``tether_breaks`` judges
+whether the tether parted (``winch_broken``), and the summary's ``tether_break`` says when
+(sim time, s) and at which end, or is null.
 """
 
 from __future__ import annotations
@@ -106,6 +111,36 @@ def equilibrium_offset(scenario: Scenario) -> tuple[float, float]:
     return reach * math.cos(ctrl.alpha_eq), top + reach * math.sin(ctrl.alpha_eq) + below
 
 
+def equilibrium_offsets(
+    scenario: Scenario, truth: dict[str, np.ndarray]
+) -> tuple[np.ndarray | float, np.ndarray | float]:
+    """:func:`equilibrium_offset` at each sample's length out when the run had a winch
+    (``winch_length`` in the truth), else the fixed tether's (floats)."""
+    if scenario.world.winch is None or "winch_length" not in truth:
+        return equilibrium_offset(scenario)
+    tether = scenario.world.tether
+    ctrl = scenario.mission.controller
+    length = np.asarray(truth["winch_length"], dtype=float)
+    reach = length + ctrl.T_eq * length / (tether.stiffness * tether.length)  # T / K(l)
+    top, below = attachment_heights(scenario.world.drone.variant)
+    return reach * math.cos(ctrl.alpha_eq), top + reach * math.sin(ctrl.alpha_eq) + below
+
+
+BREAK_ENDS = {1: "rover", 2: "drone"}
+
+
+def tether_break(truth: dict[str, np.ndarray]) -> dict[str, Any] | None:
+    """{"t": sim time [s], "end": "rover" | "drone"} of the tether's break, or None."""
+    broken = np.asarray(truth.get("winch_broken", []), dtype=bool)
+    hits = np.nonzero(broken)[0]
+    if not hits.size:
+        return None
+    i = int(hits[0])
+    t_break = float(np.asarray(truth["winch_break_t"], dtype=float)[i])
+    end = BREAK_ENDS.get(int(np.asarray(truth["winch_break_end"])[i]), "unknown")
+    return {"t": round(t_break, 4), "end": end}
+
+
 def settle_start(scenario: Scenario, truth: dict[str, np.ndarray]) -> tuple[float, str]:
     """When the "settled" window starts, and how it was decided."""
     expect = scenario.expect
@@ -157,19 +192,22 @@ def evaluate(
                 "rover_goal_error", _r(err), e.rover_goal_error_max, err <= e.rover_goal_error_max
             )
         )
-    d_eq, h_eq = equilibrium_offset(scenario)
+    d_eq, h_eq = equilibrium_offsets(scenario, truth)
+    if np.ndim(d_eq):
+        d_eq, h_eq = d_eq[settled], h_eq[settled]  # the length out at each settled sample
     rel = truth["drone_pos"] - truth["rover_pos"]
     if e.drone_distance_rel_error_max is not None:
         name, lim = "drone_distance_rel_error", e.drone_distance_rel_error_max
         if settled.any():
-            err = float(np.max(np.abs(np.hypot(rel[settled, 0], rel[settled, 1]) - d_eq)) / d_eq)
+            dist = np.hypot(rel[settled, 0], rel[settled, 1])
+            err = float(np.max(np.abs(dist - d_eq) / d_eq))
             out.append(Criterion(name, _r(err), lim, err <= lim, settle_note))
         else:
             out.append(window_empty(name, lim))
     if e.drone_height_rel_error_max is not None:
         name, lim = "drone_height_rel_error", e.drone_height_rel_error_max
         if settled.any():
-            err = float(np.max(np.abs(truth["drone_pos"][settled, 2] - h_eq)) / h_eq)
+            err = float(np.max(np.abs(truth["drone_pos"][settled, 2] - h_eq) / h_eq))
             out.append(Criterion(name, _r(err), lim, err <= lim, settle_note))
         else:
             out.append(window_empty(name, lim))
@@ -209,7 +247,22 @@ def evaluate(
         out.append(_failsafe(scenario, truth))
     if e.touchdown_speed_max is not None:
         out.append(_touchdown(scenario, truth))
+    if e.tether_breaks is not None:
+        out.append(_tether_breaks(scenario, truth))
     return out
+
+
+def _tether_breaks(scenario: Scenario, truth: dict[str, np.ndarray]) -> Criterion:
+    """Whether the tether parted (truth ``winch_broken``), as ``tether_breaks`` expects."""
+    want = scenario.expect.tether_breaks
+    if "winch_broken" not in truth:
+        note = "no breaking_load or winch: the tether cannot part"
+        return Criterion("tether_breaks", None, want, not want, note)
+    brk = tether_break(truth)
+    if brk is None:
+        return Criterion("tether_breaks", None, want, not want, "the tether held")
+    note = f"at the {brk['end']} end"
+    return Criterion("tether_breaks", brk["t"], want, bool(want), note)
 
 
 def _wind_estimate(
@@ -285,6 +338,8 @@ def summarize(scenario: Scenario, run_dir: str | Path) -> dict[str, Any]:
         "passed": all(c.passed for c in criteria),
         "criteria": [asdict(c) for c in criteria],
     }
+    if truth_file.is_file() and "winch_broken" in truth:
+        summary["tether_break"] = tether_break(truth)  # {"t", "end"} or None: it held
     write_summary(run_dir, summary)
     return summary
 

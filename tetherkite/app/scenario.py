@@ -119,6 +119,7 @@ class Expect(_Strict):
     wind_estimate_window: Band | None = None  # s, [from, to] where the estimate is judged
     failsafe_within: float | None = Field(None, gt=0)  # s from mission_stop_at to leaving OFFBOARD
     touchdown_speed_max: float | None = Field(None, gt=0)  # m/s, vertical speed at touchdown
+    tether_breaks: bool | None = None  # the tether parts (tether.breaking_load) / holds
 
     @model_validator(mode="after")
     def _bands_ordered(self) -> Expect:
@@ -138,18 +139,24 @@ class Expect(_Strict):
         return {k: v for k, v in self.model_dump().items() if v is not None and k not in skip}
 
 
+#: s, the longest scenario: a week, for soaks of a simulator left running (issue 16); the bound
+#: still catches a duration typed in the wrong unit (ms)
+MAX_DURATION_S = 7 * 24 * 3600.0
+
+
 class _File(_Strict):
     """The top level of a scenario file. Tables owned by other layers are kept raw here and
     validated by their own models in ``load_scenario``."""
 
     name: str | None = Field(None, min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
     description: str = ""
-    duration: float = Field(gt=0, le=3600)
+    duration: float = Field(gt=0, le=MAX_DURATION_S)
     seed: int = Field(0, ge=0, lt=2**32)
     world: WorldSection = WorldSection()
     rover: dict[str, Any] = {}
     drone: dict[str, Any] = {}
     tether: dict[str, Any] = {}
+    winch: dict[str, Any] | None = None
     loadcell: dict[str, Any] = {}
     wind: list[dict[str, Any]] = []
     autopilot: dict[str, Any] = {}
@@ -244,6 +251,7 @@ def _world_dict(top: _File) -> dict[str, Any]:
         "rover": rover,
         "drone": drone,
         "tether": top.tether,
+        "winch": top.winch,
         "loadcell": top.loadcell,
         "wind": top.wind,
     }
@@ -260,8 +268,10 @@ def _equilibrium_drone_start(
     """The drone's equilibrium position (Eq. 4-6) relative to the rover, so a run does not begin
     with a fall: the tether stretched to carry T_eq (l + T_eq / K) at the angle alpha_eq, the
     drone ahead of the rover along +X_W (its thrust tilts towards +X_B at theta_eq > 0, so the
-    tether pulls it back towards the rover)."""
-    reach = world.tether.length + controller.T_eq / world.tether.stiffness
+    tether pulls it back towards the rover). With a ``[winch]`` l is its ``initial_length`` and K
+    is K(l) (``tetherkite.sim.winch``: ``tether.length`` is then the reference length of K)."""
+    length = world.initial_tether_length()
+    reach = length + controller.T_eq / world.tether.stiffness_at(length)
     x0, y0 = float(world.rover_start[0]), float(world.rover_start[1])
     rover_top, drone_below = attachment_heights(world.drone.variant)
     return (
