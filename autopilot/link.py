@@ -1,7 +1,9 @@
 """The vehicle's MAVLink 2 link over UDP, PX4 SITL style, on tetherkite.common.endpoint.
 
 The link owns a socket bound to an ephemeral port on ``bind`` (loopback unless asked), sends to
-its destination port, and once somebody writes to the socket answers that address instead.
+its destination port, and once somebody writes to the socket answers that address instead. On a
+:class:`tetherkite.common.transport.MemoryNetwork` (``network``) the socket is a memory one, for
+runs in one process; everything else is the same code.
 Parsing is the endpoint's: garbage becomes counted bad data, never an exception.
 
 Each link is one PX4 ``Mavlink`` instance: it has a ``mode`` ("onboard" for the offboard-API port,
@@ -23,6 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.autopilot.streams import ONBOARD, PX4_STREAM_HZ, StreamScheduler
 from tetherkite.common.endpoint import MavlinkEndpoint
+from tetherkite.common.transport import UDP
 
 # Messages that change the vehicle: with a key they must carry a good signature.
 SIGNED_ONLY = frozenset(
@@ -57,6 +60,7 @@ class UdpLink(MavlinkEndpoint):
         signing_key: bytes | None = None,
         link_id: int = 0,
         mode: str = ONBOARD,
+        network=UDP,
     ):
         if not 0 < int(dest_port) < 65536:
             raise ValueError(f"port: expected 1..65535, got {dest_port}")
@@ -67,7 +71,14 @@ class UdpLink(MavlinkEndpoint):
         self.dest = (dest_host, int(dest_port))
         self.peer: tuple[str, int] | None = None
         super().__init__(
-            bind, 0, sysid, compid, signing_key, link_id, allow_unsigned=self._allow_unsigned
+            bind,
+            0,
+            sysid,
+            compid,
+            signing_key,
+            link_id,
+            allow_unsigned=self._allow_unsigned,
+            network=network,
         )
         self.rejected_unsigned = 0
         self._batch: list[bytes] | None = None

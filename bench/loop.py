@@ -1,23 +1,34 @@
-"""Closed-loop speed: the paper's fuzzy scenario in lockstep over UDP beside the bare world.
+"""Closed-loop speed and CPU cost: the paper's fuzzy scenario in lockstep, both transports, beside
+the bare world.
 
-Both are measured in this one run, on the same scenario's world:
+Measured in this one run, interleaved (udp, memory, bare; ``--repeat`` times), on the same
+scenario's world:
 
-- closed loop: `tetherkite sim --lockstep` and `tetherkite mission --lockstep` as two processes
-  joined by MAVLink on loopback, timed from the moment the mission is up until the simulator has
-  stepped through the whole scenario;
+- closed loop over UDP: `tetherkite sim --lockstep` and `tetherkite mission --lockstep` as two
+  processes joined by MAVLink on loopback, timed from the moment the mission is up until the
+  simulator has stepped through the whole scenario;
+- closed loop in memory (the default of `tetherkite run`, `check` and sweeps): one process
+  running both over the in-memory transport (tetherkite.app.inprocess), timed from the moment its
+  modules are imported until the run has written its files;
 - bare physics: the same `tetherkite.sim.world.World` stepped for the same sim time with constant
   rotor speeds and no controllers, no MAVLink, no processes.
 
+CPU: ``sim_s_per_cpu_s`` is the scenario's simulated seconds per CPU second (user + system)
+summed over every process of the run, start-up and imports included (getrusage of the waited-for
+children): what bounds a sweep on many cores.
+
     python bench/loop.py [SCENARIO] [--repeat N]
 
-Prints a table, then as its last line
-`{"closed_loop_rtf": ..., "bare_physics_rtf": ..., "overhead_ratio": ...}` (best of N).
+Prints a table (best and range of N), then as its last line, for the default (memory) path,
+`{"closed_loop_rtf": ..., "bare_physics_rtf": ..., "overhead_ratio": ..., "sim_s_per_cpu_s": ...,
+"segments": ...}` (best of N).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import resource
 import subprocess
 import sys
 import tempfile
@@ -30,8 +41,29 @@ sys.path.insert(0, str(ROOT))
 from tetherkite.app.run import free_udp_ports  # noqa: E402
 from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
 
+# The memory path's process: imports first, says so, then runs (run_dir holds scenario.toml)
+MEMORY_DRIVER = """
+import sys
+from pathlib import Path
+import tetherkite.autopilot.simulator, tetherkite.mission.offboard  # noqa: F401
+from tetherkite.app.inprocess import run_in_process
+from tetherkite.app.scenario import load_scenario
+run_dir = Path(sys.argv[1])
+scenario = load_scenario(run_dir / "scenario.toml")
+print("up", flush=True)
+info = run_in_process(scenario, run_dir)
+sys.exit(info["sim_rc"] or info["mission_rc"])
+"""
 
-def closed_loop_seconds(scenario: Path, folder: Path) -> float:
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def udp_seconds(scenario: Path, folder: Path) -> tuple[float, float]:
+    """(wall s from the mission up to the sim's end, CPU s of both processes)."""
+    cpu0 = _children_cpu()
     a, c = free_udp_ports(2)  # no ground-station links, as `tetherkite run` has none
     sim = subprocess.Popen(
         [sys.executable, "-m", "tetherkite", "sim", str(scenario), "--lockstep"]
@@ -54,7 +86,28 @@ def closed_loop_seconds(scenario: Path, folder: Path) -> float:
     mission.wait(timeout=60)
     if sim.returncode != 0:
         raise SystemExit(f"the simulator failed with exit code {sim.returncode}")
-    return elapsed
+    return elapsed, _children_cpu() - cpu0
+
+
+def memory_seconds(scenario: Path, folder: Path) -> tuple[float, float]:
+    """(wall s from the process's imports done to its end, CPU s of the process)."""
+    cpu0 = _children_cpu()
+    run_dir = folder / "run"
+    run_dir.mkdir()
+    (run_dir / "scenario.toml").write_text(load_scenario(scenario).text, encoding="utf-8")
+    proc = subprocess.Popen(
+        [sys.executable, "-c", MEMORY_DRIVER, str(run_dir)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    proc.stdout.readline()  # "up"
+    start = time.perf_counter()
+    proc.wait(timeout=900)
+    elapsed = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise SystemExit(f"the in-memory run failed with exit code {proc.returncode}")
+    return elapsed, _children_cpu() - cpu0
 
 
 def bare_seconds(scenario: Path) -> float:
@@ -81,24 +134,39 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args()
     scenario = scenario_path(args.scenario)
-    duration = load_scenario(scenario).duration
-    loop, bare = [], []
+    scen = load_scenario(scenario)
+    duration = scen.duration
+    runs: dict[str, list[tuple[float, float]]] = {"udp": [], "memory": []}
+    bare: list[float] = []
     for _ in range(max(1, args.repeat)):
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
-            loop.append(closed_loop_seconds(scenario, Path(tmp)))
+            runs["udp"].append(udp_seconds(scenario, Path(tmp)))
+        with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
+            runs["memory"].append(memory_seconds(scenario, Path(tmp)))
         bare.append(bare_seconds(scenario))
-    closed_rtf = duration / min(loop)
     bare_rtf = duration / min(bare)
-    print(f"scenario {scenario.stem}, {duration:g} s of sim time, best of {len(loop)}")
-    print(f"{'':<24}{'wall s':>10}{'real-time x':>14}")
-    print(f"{'closed loop (lockstep)':<24}{min(loop):>10.2f}{closed_rtf:>14.1f}")
-    print(f"{'bare physics':<24}{min(bare):>10.2f}{bare_rtf:>14.1f}")
+    fig = {}
+    print(f"scenario {scenario.stem}, {duration:g} s of sim time, {len(bare)} runs interleaved")
+    print(f"{'':<26}{'wall s':>8}{'real-time x (range)':>22}{'sim s / CPU s (range)':>24}")
+    for name, label in (("udp", "closed loop, udp (2 proc)"), ("memory", "closed loop, memory")):
+        walls, cpus = [w for w, _ in runs[name]], [c for _, c in runs[name]]
+        rtf = [duration / w for w in walls]
+        eff = [duration / c for c in cpus]
+        fig[name] = (max(rtf), max(eff))
+        print(
+            f"{label:<26}{min(walls):>8.2f}{max(rtf):>9.1f} ({min(rtf):.1f}-{max(rtf):.1f})"
+            f"{max(eff):>13.1f} ({min(eff):.1f}-{max(eff):.1f})"
+        )
+    print(f"{'bare physics':<26}{min(bare):>8.2f}{bare_rtf:>9.1f}")
+    closed_rtf, per_cpu = fig["memory"]
     print(
         json.dumps(
             {
                 "closed_loop_rtf": round(closed_rtf, 2),
                 "bare_physics_rtf": round(bare_rtf, 2),
                 "overhead_ratio": round(bare_rtf / closed_rtf, 2),
+                "sim_s_per_cpu_s": round(per_cpu, 2),
+                "segments": scen.world.tether.segments,
             }
         )
     )

@@ -5,8 +5,12 @@ wheel commands, ``step()``, then ``state()``. Prints a table of microseconds per
 per second and real-time factor for N = 5, 10, 20, 40 tether segments (best of ``REPEATS`` runs:
 the machine is shared), with the cost of ``step()`` alone beside it, then, as its last line,
 one JSON object:
-``{"rtf_by_segments": {"5": ..., ...}, "default_segments": N, "us_per_step_by_segments": {...},
-"step_only_us_by_segments": {...}}``.
+``{"rtf_by_segments": {"5": ..., ...}, "default_segments": N, "converged_segments": N,
+"us_per_step_by_segments": {...}, "step_only_us_by_segments": {...}}``.
+
+``converged_segments`` is not measured here: it is read from ``bench/convergence.json``, which
+``bench/convergence.py`` writes (the paper's two cases flown at N = 5, 10, 20, 40; null when that
+file is missing).
 
 The drone starts at the paper's equilibrium (T_eq = 4 N, alpha_eq = 70 deg) with its rotors at
 omega_h of Eq. 8 (the collective F_eq of Eq. 7) and its attitude free, so the tether stays taut;
@@ -21,6 +25,7 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 
 from tetherkite.sim.params import TetherParams
 from tetherkite.sim.world import World
@@ -29,6 +34,14 @@ SEGMENTS = (5, 10, 20, 40)
 SECONDS = 5.0  # of sim time per run
 REPEATS = 3
 T_EQ, ALPHA_EQ = 4.0, math.radians(70.0)
+CONVERGENCE = Path(__file__).with_name("convergence.json")
+
+
+def converged_segments() -> int | None:
+    """bench/convergence.py's result (None when it has not been run)."""
+    if not CONVERGENCE.is_file():
+        return None
+    return json.loads(CONVERGENCE.read_text(encoding="utf-8")).get("converged_segments")
 
 
 def measure(n: int, seconds: float = SECONDS) -> tuple[float, float]:
@@ -72,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{n:>8} {per * 1e6:>9.1f} {1 / per:>9.0f} {rtf[str(n)]:>12.1f} {bare * 1e6:>10.1f}")
     default = TetherParams().segments
     print(json.dumps({"rtf_by_segments": rtf, "default_segments": default,
+                      "converged_segments": converged_segments(),
                       "us_per_step_by_segments": us,
                       "step_only_us_by_segments": bare_us}))  # fmt: skip
     return 0

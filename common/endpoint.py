@@ -2,11 +2,13 @@
 
 - :func:`parse_url` / :func:`parse_address`: ``udpin:HOST:PORT`` / ``udpout:HOST:PORT`` (mavutil's
   spelling) and ``HOST:PORT`` (or a bare ``PORT`` on loopback), errors naming the field;
-- :func:`udp_socket`: an IPv4 UDP socket, bound, non-blocking, with an optional receive buffer;
-- :func:`read_datagram`: the next waiting datagram, or None when nothing is waiting;
-- :class:`MavlinkEndpoint`: one such socket and one MAVLink 2 codec, signing optional (incoming
-  signatures checked by tetherkite.common.signing's VerifyingMAVLink), each datagram parsed from a
-  clean parser state (garbage counted, never raised), frames sent one a datagram or batched.
+- :func:`udp_socket`, :func:`read_datagram` (from tetherkite.common.transport): an IPv4 UDP
+  socket, bound, non-blocking; the next waiting datagram, or None when nothing is waiting;
+- :class:`MavlinkEndpoint`: one transport (a UDP socket, or a memory one of
+  tetherkite.common.transport for runs in one process) and one MAVLink 2 codec, signing optional
+  (incoming signatures checked by tetherkite.common.signing's VerifyingMAVLink), each datagram
+  parsed from a clean parser state (garbage counted, never raised), frames sent one a datagram
+  or batched.
 
 Who is answered, what must be signed and what is logged is the users' policy: the vehicle side
 (tetherkite.autopilot.link), the ground client (tetherkite.mission.link), the test probe
@@ -16,15 +18,19 @@ shares only the sockets, :func:`read_datagram` and the address parsing.
 
 from __future__ import annotations
 
-import socket
 from collections.abc import Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.common.signing import VerifyingMAVLink, signing_clock
+from tetherkite.common.transport import (  # noqa: F401 - udp_socket, read_datagram: re-exported
+    MAX_DATAGRAM,
+    UDP,
+    read_datagram,
+    udp_socket,
+)
 
 LOOPBACK = "127.0.0.1"
-MAX_DATAGRAM = 65535
 # Batched datagrams stay under a typical Ethernet MTU so they are never fragmented on a real link.
 MAX_BATCH_DATAGRAM = 1400
 
@@ -66,32 +72,6 @@ def parse_address(text: str, field: str = "address") -> Address:
     return host, _port(port_text, field)
 
 
-def udp_socket(host: str, port: int = 0, rcvbuf: int | None = None) -> socket.socket:
-    """A non-blocking IPv4 UDP socket bound to (``host``, ``port``), port 0 an ephemeral one;
-    ``rcvbuf`` asks the kernel for that many bytes of receive buffer (bursts must not be lost
-    before they are read)."""
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        if rcvbuf is not None:
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
-        sock.bind((host, int(port)))
-        sock.setblocking(False)
-    except OSError:
-        sock.close()
-        raise
-    return sock
-
-
-def read_datagram(sock: socket.socket) -> tuple[bytes, Address] | None:
-    """The next datagram waiting on the non-blocking ``sock`` and its source, or None when none
-    is waiting. Any other socket error is raised: on Linux an ICMP port-unreachable for an
-    earlier send surfaces here, and whether to read on is the caller's policy."""
-    try:
-        return sock.recvfrom(MAX_DATAGRAM)
-    except (BlockingIOError, InterruptedError):
-        return None
-
-
 def batch_datagrams(frames: Iterable[bytes], limit: int = MAX_BATCH_DATAGRAM) -> list[bytes]:
     """``frames`` joined in order into as few datagrams as fit under ``limit`` bytes (a frame
     longer than that goes alone). MAVLink over UDP may carry several frames in one datagram:
@@ -117,8 +97,9 @@ def _reset_parser(mav: mavlink2.MAVLink) -> None:
 
 
 class MavlinkEndpoint:
-    """A MAVLink 2 endpoint: one non-blocking UDP socket bound to (``host``, ``port``) and one
-    codec sending as ``sysid``/``compid``.
+    """A MAVLink 2 endpoint: one transport bound to (``host``, ``port``) on ``network`` (a
+    non-blocking UDP socket unless a :class:`tetherkite.common.transport.MemoryNetwork` is
+    given; ``sock`` is that socket, None in memory) and one codec sending as ``sysid``/``compid``.
 
     With a 32-byte ``signing_key`` everything sent is signed (stream ``link_id``, timestamps
     from the wall clock) and an incoming frame without a good signature is kept only when
@@ -139,8 +120,10 @@ class MavlinkEndpoint:
         link_id: int = 0,
         allow_unsigned: Callable[[int], bool] = lambda _msg_id: False,
         rcvbuf: int | None = None,
+        network=UDP,
     ):
-        self.sock = udp_socket(host, port, rcvbuf)
+        self.transport = network.open(host, port, rcvbuf)
+        self.sock = self.transport.sock
         self.mav = VerifyingMAVLink(self, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self.datagrams = 0
@@ -157,14 +140,15 @@ class MavlinkEndpoint:
 
     @property
     def local_address(self) -> Address:
-        return self.sock.getsockname()
+        return self.transport.address
 
     def fileno(self) -> int:
-        return self.sock.fileno()
+        return self.transport.fileno()
 
     def read(self) -> tuple[bytes, Address] | None:
-        """:func:`read_datagram` on this endpoint's socket, counted in ``datagrams``."""
-        got = read_datagram(self.sock)
+        """The next datagram waiting on this endpoint's transport and its source (None when
+        none), counted in ``datagrams``."""
+        got = self.transport.receive()
         if got is not None:
             self.datagrams += 1
         return got
@@ -196,7 +180,7 @@ class MavlinkEndpoint:
         """One datagram to ``addr``; False (counted in ``send_errors``) when the socket refuses:
         nobody listening (ICMP unreachable) or a full buffer is loss, as on any UDP link."""
         try:
-            self.sock.sendto(frame, addr)
+            self.transport.send(frame, addr)
         except OSError:
             self.send_errors += 1
             return False
@@ -208,4 +192,4 @@ class MavlinkEndpoint:
             self.send_frame(datagram, addr)
 
     def close(self) -> None:
-        self.sock.close()
+        self.transport.close()

@@ -15,13 +15,12 @@ import argparse
 import json
 import sys
 import tomllib
+from bisect import bisect_right
 from pathlib import Path
 
-import numpy as np
-
 from tetherkite.mission.control_config import TERMS, ControllerConfig
-from tetherkite.mission.fuzzy import TABLE_1, build_axis, rule_text
 from tetherkite.mission.fuzzy_compiled import CompiledFuzzy, FuzzyResult
+from tetherkite.mission.fuzzy_rules import TABLE_1, axis_tables, rule_text
 
 WORDS: dict[str, dict[str, dict[str, str]]] = {
     "pitch": {
@@ -92,40 +91,65 @@ def sentence(axis: str, t1: str, d1: float, t2: str, d2: float, out_term: str) -
 
 
 def explain(compiled: CompiledFuzzy, result: FuzzyResult, raw_inputs=None, top: int = 3) -> dict:
-    """The EXPL dict of docs/interfaces.md for one evaluation."""
+    """The EXPL dict of docs/interfaces.md for one evaluation.
+
+    Runs twice per control tick: plain-float lists instead of numpy on 5- and 25-element arrays
+    (the same IEEE operations, so the same numbers as the array form)."""
     axis = compiled.name
-    n1, n2 = len(compiled.terms1), len(compiled.terms2)
-    activation = np.zeros((n2, n1))
-    activation[compiled.rule_in2, compiled.rule_in1] = result.firing
-    order = np.argsort(-result.firing, kind="stable")[:top]
+    terms1, terms2 = compiled.terms1, compiled.terms2
+    n1, n2 = len(terms1), len(terms2)
+    firing = result.firing.tolist()
+    activation = [[0.0] * n1 for _ in range(n2)]
+    pairs = _rule_pairs(compiled)
+    for (i2, i1), f in zip(pairs, firing, strict=True):
+        activation[i2][i1] = f
+    # stable descending order, as np.argsort(-firing, kind="stable")
+    order = sorted(range(len(firing)), key=lambda r: -firing[r])[:top]
     top_rules = [
-        {
-            "rule": rule_text(
-                compiled.terms1[compiled.rule_in1[r]], compiled.terms2[compiled.rule_in2[r]]
-            ),
-            "strength": float(result.firing[r]),
-        }
+        {"rule": rule_text(terms1[pairs[r][1]], terms2[pairs[r][0]]), "strength": firing[r]}
         for r in order
     ]
-    out_mu = compiled._interp_rows(compiled.uo, compiled.mfo, np.array(result.output)).tolist()
+    out_mu = _output_memberships(compiled, float(result.output))
     out_term, _ = _dominant(out_mu, compiled.out_terms)
     mu1, mu2 = result.mu1.tolist(), result.mu2.tolist()
-    t1, d1 = _dominant(mu1, compiled.terms1)
-    t2, d2 = _dominant(mu2, compiled.terms2)
+    t1, d1 = _dominant(mu1, terms1)
+    t2, d2 = _dominant(mu2, terms2)
     x = result.inputs if raw_inputs is None else tuple(float(v) for v in raw_inputs)
     return {
         "inputs": [float(x[0]), float(x[1])],
         "memberships": {
-            "input1": dict(zip(compiled.terms1, mu1, strict=True)),
-            "input2": dict(zip(compiled.terms2, mu2, strict=True)),
+            "input1": dict(zip(terms1, mu1, strict=True)),
+            "input2": dict(zip(terms2, mu2, strict=True)),
         },
-        "activation": activation.tolist(),
+        "activation": activation,
         "top_rules": top_rules,
         "output_sets": dict(zip(compiled.out_terms, result.cuts.tolist(), strict=True)),
         "output_term": out_term,
         "output": float(result.output),
         "sentence": sentence(axis, t1, d1, t2, d2, out_term),
     }
+
+
+def _rule_pairs(compiled: CompiledFuzzy) -> list[tuple[int, int]]:
+    """(input 2 term, input 1 term) of each rule, cached on the compiled system."""
+    pairs = compiled.__dict__.get("_explain_pairs")
+    if pairs is None:
+        pairs = list(zip(compiled.rule_in2.tolist(), compiled.rule_in1.tolist(), strict=True))
+        compiled.__dict__["_explain_pairs"] = pairs
+    return pairs
+
+
+def _output_memberships(compiled: CompiledFuzzy, x: float) -> list[float]:
+    """Each output term's sampled MF linearly interpolated at x, as
+    ``CompiledFuzzy._interp_rows`` does for one point (index clipped to the end intervals)."""
+    cache = compiled.__dict__.get("_explain_out")
+    if cache is None:
+        cache = (compiled.uo.tolist(), compiled.mfo.tolist())
+        compiled.__dict__["_explain_out"] = cache
+    u, rows = cache
+    j = min(max(bisect_right(u, x) - 1, 0), len(u) - 2)
+    t = (x - u[j]) / (u[j + 1] - u[j])
+    return [r[j] + t * (r[j + 1] - r[j]) for r in rows]
 
 
 def format_text(expl: dict, axis: str, unit: str) -> str:
@@ -182,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as exc:
         print(f"tetherkite explain: {exc}", file=sys.stderr)
         return 2
-    compiled = CompiledFuzzy(build_axis(args.axis, getattr(cfg, args.axis)))
+    compiled = CompiledFuzzy(axis_tables(args.axis, getattr(cfg, args.axis)))
     expl = explain(compiled, compiled.evaluate_full(args.force, args.rate), (args.force, args.rate))
     if args.json:
         print(json.dumps(expl))

@@ -8,10 +8,16 @@ exerts on the ROVER. For a mass-less tether that is the opposite of the force on
 and this module is the one place where that sign is applied. Everything downstream (the
 controllers, the logs' ``fm_*`` columns) sees F^m, the force on the drone, in the paper's frame W.
 
-Model, per axis (filterpy ``KalmanFilter``, state [F, dF/dt]): constant velocity of the force
-driven by white force-acceleration of spectral density q, measurement F + noise of std r. Samples
-carry their own times (the load cell runs at its own rate, 10-80 Hz for HX711-class boards), so
-each update predicts over the actual interval since the previous sample.
+Model, per axis (state [F, dF/dt]): constant velocity of the force driven by white
+force-acceleration of spectral density q, measurement F + noise of std r. Samples carry their own
+times (the load cell runs at its own rate, 10-80 Hz for HX711-class boards), so each update
+predicts over the actual interval since the previous sample.
+
+The arithmetic is filterpy 2.0's ``KalmanFilter`` (``predict``; ``update`` with the Joseph form
+of P; ``Q_continuous_white_noise``): the same numpy calls in the same order, so bit for bit its
+numbers (tests/test_force_estimator_exact.py compares them), without its per-call bookkeeping
+(prior and posterior copies, ``deepcopy`` of z, shape checks): 35 instead of 57 µs a sample.
+filterpy is not imported (it pulls in scipy.stats: a second of every process's start).
 """
 
 from __future__ import annotations
@@ -19,10 +25,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from filterpy.common import Q_continuous_white_noise
-from filterpy.kalman import KalmanFilter
 
 from tetherkite.mission.control_config import ForceEstimatorConfig
+
+_H = np.kron(np.eye(3), np.array([[1.0, 0.0]]))  # the three forces are measured
+_HT = _H.T
+_I = np.eye(6)
+
+
+def q_continuous_white_noise(dt: float, spectral_density: float) -> np.ndarray:
+    """filterpy's ``Q_continuous_white_noise(dim=2, dt, spectral_density)``, the same
+    expressions: the process noise of [F, dF/dt] over dt."""
+    q = [[(dt**3) / 3.0, (dt**2) / 2.0], [(dt**2) / 2.0, dt]]
+    return np.array(q) * spectral_density
 
 
 def drone_force_from_loadcell(loadcell_force) -> np.ndarray:
@@ -33,35 +48,29 @@ def drone_force_from_loadcell(loadcell_force) -> np.ndarray:
 class ForceEstimator:
     """Three independent constant-velocity Kalman filters, one per axis of W.
 
-    They run as one filterpy ``KalmanFilter`` over the state [F_x, dF_x, F_y, dF_y, F_z, dF_z]
+    They run as one filter over the state ``x`` = [F_x, dF_x, F_y, dF_y, F_z, dF_z] (a column)
     with block-diagonal F, Q, H, R and P: the same arithmetic as three separate per-axis filters
-    (the blocks never couple), at a third of filterpy's per-call cost, which is paid at the load
+    (the blocks never couple), at a third of the per-call cost, which is paid at the load
     cell's rate inside the control loop.
     """
 
     def __init__(self, cfg: ForceEstimatorConfig | None = None):
         self.cfg = cfg or ForceEstimatorConfig()
-        self._kf = self._make_filter()
+        r2 = self.cfg.measurement_noise**2
+        self.x = np.zeros((6, 1))
+        self.P = np.kron(np.eye(3), np.diag([r2, self.cfg.initial_rate_std**2]))
+        self.R = np.eye(3) * r2
         self._models: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self.t_last: float | None = None
         self.samples = 0
         self.rejected = 0
-
-    def _make_filter(self) -> KalmanFilter:
-        kf = KalmanFilter(dim_x=6, dim_z=3)
-        kf.H = np.kron(np.eye(3), np.array([[1.0, 0.0]]))
-        kf.R = np.eye(3) * self.cfg.measurement_noise**2
-        kf.P = np.kron(
-            np.eye(3), np.diag([self.cfg.measurement_noise**2, self.cfg.initial_rate_std**2])
-        )
-        return kf
 
     def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(F, Q) over an interval dt, cached: the load cell's interval hardly ever changes."""
         model = self._models.get(dt)
         if model is None:
             f = np.array([[1.0, dt], [0.0, 1.0]])
-            q = Q_continuous_white_noise(dim=2, dt=dt, spectral_density=self.cfg.process_noise)
+            q = q_continuous_white_noise(dt, self.cfg.process_noise)
             model = (np.kron(np.eye(3), f), np.kron(np.eye(3), q))
             if len(self._models) < 64:
                 self._models[dt] = model
@@ -85,7 +94,7 @@ class ForceEstimator:
             self.rejected += 1
             return False
         if self.t_last is None:
-            self._kf.x = np.array([[z[0]], [0.0], [z[1]], [0.0], [z[2]], [0.0]])
+            self.x = np.array([[z[0]], [0.0], [z[1]], [0.0], [z[2]], [0.0]])
             self.t_last = t
             self.samples += 1
             return True
@@ -93,10 +102,19 @@ class ForceEstimator:
         if dt < 0.0:
             self.rejected += 1
             return False
-        if dt > 0.0:
+        dot = np.dot
+        x, P, R = self.x, self.P, self.R
+        if dt > 0.0:  # predict: x = F x, P = F P F' + Q (filterpy's alpha_sq is 1)
             f, q = self._model(dt)
-            self._kf.predict(F=f, Q=q)
-        self._kf.update(z.reshape(3, 1))
+            x = dot(f, x)
+            P = dot(dot(f, P), f.T) + q
+        # update, P in the Joseph form: P = (I - K H) P (I - K H)' + K R K'
+        y = z.reshape(3, 1) - dot(_H, x)
+        PHT = dot(P, _HT)
+        K = dot(PHT, np.linalg.inv(dot(_H, PHT) + R))
+        self.x = x + dot(K, y)
+        I_KH = _I - dot(K, _H)
+        self.P = dot(dot(I_KH, P), I_KH.T) + dot(dot(K, R), K.T)
         self.t_last = t
         self.samples += 1
         return True
@@ -106,7 +124,7 @@ class ForceEstimator:
 
         Before the first sample both are zero (check ``ready``).
         """
-        x = self._kf.x[:, 0]
+        x = self.x[:, 0]
         force, rate = x[0::2].copy(), x[1::2].copy()
         if self.t_last is None:
             return np.zeros(3), np.zeros(3)

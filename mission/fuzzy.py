@@ -7,30 +7,27 @@ says the yaw controller "is similar", so both axes use it.
 
 The sign of each input (which way is "positive") is the controllers' business
 (`tetherkite.mission.controllers`); this module only holds the rule base.
-`tetherkite.mission.fuzzy_compiled` turns these objects into a fast numpy evaluator; they stay the
-one definition.
+`tetherkite.mission.fuzzy_compiled` turns these objects into a fast numpy evaluator. This is the
+reference definition (tests, plots, `CompiledFuzzy` checked against it); the flight path builds
+the same sampled tables without scikit-fuzzy (`tetherkite.mission.fuzzy_rules`, bit for bit).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
 from tetherkite.mission.control_config import TERMS, FuzzyAxisConfig, FuzzyVariableConfig
-
-# Table 1: TABLE_1[row = input 2 term][column = input 1 term] -> output term.
-TABLE_1: dict[str, dict[str, str]] = {
-    "NL": {"NL": "NM", "NM": "NM", "Z": "NM", "PM": "Z", "PL": "Z"},
-    "NM": {"NL": "NL", "NM": "NM", "Z": "Z", "PM": "Z", "PL": "Z"},
-    "Z": {"NL": "NM", "NM": "NM", "Z": "Z", "PM": "PM", "PL": "PM"},
-    "PM": {"NL": "NM", "NM": "Z", "Z": "PM", "PM": "PM", "PL": "PM"},
-    "PL": {"NL": "Z", "NM": "Z", "Z": "PM", "PM": "PL", "PL": "PL"},
-}
-
-INPUT1, INPUT2, OUTPUT = "input1", "input2", "output"
+from tetherkite.mission.fuzzy_rules import (  # noqa: F401 - re-exported: the one Table 1
+    INPUT1,
+    INPUT2,
+    OUTPUT,
+    TABLE_1,
+    rule_text,
+)
+from tetherkite.mission.fuzzy_rules import universe as _universe
 
 
 @dataclass(frozen=True)
@@ -63,10 +60,6 @@ def _add_terms(var: ctrl.Antecedent | ctrl.Consequent, cfg: FuzzyVariableConfig)
         var[term] = fuzz.gaussmf(var.universe, centre, sigma)
 
 
-def _universe(cfg: FuzzyVariableConfig) -> np.ndarray:
-    return np.linspace(-cfg.limit, cfg.limit, cfg.points)
-
-
 def build_axis(name: str, cfg: FuzzyAxisConfig) -> FuzzyAxis:
     """Build one axis' Mamdani system (min AND, min implication, max aggregation, centroid)."""
     in1 = ctrl.Antecedent(_universe(cfg.input1), INPUT1)
@@ -81,8 +74,3 @@ def build_axis(name: str, cfg: FuzzyAxisConfig) -> FuzzyAxis:
         for t1 in TERMS
     )
     return FuzzyAxis(name, in1, in2, out, rules, ctrl.ControlSystem(list(rules)))
-
-
-def rule_text(t1: str, t2: str) -> str:
-    """The rule of Table 1 at column t1 (input 1) and row t2 (input 2), in words."""
-    return f"IF input1 is {t1} AND input2 is {t2} THEN output is {TABLE_1[t2][t1]}"

@@ -13,7 +13,9 @@ terms, so scikit-fuzzy stays the one definition, and repeats scikit-fuzzy 0.5.0'
 6. centroid of that piecewise-linear set (``skfuzzy.defuzzify.centroid``, exact trapezoids).
 
 One ``evaluate_batch`` does all of it for many inputs at once; ``evaluate`` is the single-input
-call the controllers make at each tick.
+call the controllers make at each tick. The flight builds it from
+:func:`tetherkite.mission.fuzzy_rules.axis_tables` (no scikit-fuzzy import: about 2 s per run);
+given scikit-fuzzy objects it reads the same tables from them (:func:`tables_from_skfuzzy`).
 """
 
 from __future__ import annotations
@@ -21,11 +23,14 @@ from __future__ import annotations
 import math
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from skfuzzy import control as ctrl
 
-from tetherkite.mission.fuzzy import INPUT1, INPUT2, OUTPUT, FuzzyAxis
+from tetherkite.mission.fuzzy_rules import INPUT1, INPUT2, OUTPUT, AxisTables
+
+if TYPE_CHECKING:
+    from tetherkite.mission.fuzzy import FuzzyAxis
 
 
 class CompileError(ValueError):
@@ -47,53 +52,34 @@ class FuzzyResult:
 class CompiledFuzzy:
     """Mamdani evaluator equal to ``ControlSystemSimulation.compute()`` to round-off."""
 
-    def __init__(self, axis: FuzzyAxis):
+    def __init__(self, axis: AxisTables | FuzzyAxis):
+        if not isinstance(axis, AxisTables):
+            axis = tables_from_skfuzzy(axis)
         self.name = axis.name
-        self.terms1 = list(axis.input1.terms)
-        self.terms2 = list(axis.input2.terms)
-        self.out_terms = list(axis.output.terms)
-        self.u1 = np.asarray(axis.input1.universe, dtype=float)
-        self.u2 = np.asarray(axis.input2.universe, dtype=float)
-        self.uo = np.asarray(axis.output.universe, dtype=float)
+        self.terms1 = list(axis.terms1)
+        self.terms2 = list(axis.terms2)
+        self.out_terms = list(axis.out_terms)
+        self.u1 = np.asarray(axis.u1, dtype=float)
+        self.u2 = np.asarray(axis.u2, dtype=float)
+        self.uo = np.asarray(axis.uo, dtype=float)
         for label, u in ((INPUT1, self.u1), (INPUT2, self.u2), (OUTPUT, self.uo)):
             if u.ndim != 1 or u.size < 2 or np.any(np.diff(u) <= 0):
                 raise CompileError(f"{label}: expected a strictly increasing universe")
-        self.mf1 = np.array([axis.input1[t].mf for t in self.terms1], dtype=float)
-        self.mf2 = np.array([axis.input2[t].mf for t in self.terms2], dtype=float)
-        self.mfo = np.array([axis.output[t].mf for t in self.out_terms], dtype=float)
-        self._compile_rules(axis.rules)
+        self.mf1 = np.asarray(axis.mf1, dtype=float)
+        self.mf2 = np.asarray(axis.mf2, dtype=float)
+        self.mfo = np.asarray(axis.mfo, dtype=float)
+        self.rule_in1 = np.array([r[0] for r in axis.rules])
+        self.rule_in2 = np.array([r[1] for r in axis.rules])
+        self.rule_out = np.array([r[2] for r in axis.rules])
+        self.rule_weight = np.array([float(r[3]) for r in axis.rules])
+        self.rule_labels = [r[4] for r in axis.rules]
+        # output terms that no rule names are skipped by scikit-fuzzy (their cut is None)
+        self.used_out = np.unique(self.rule_out)
         self.lo = np.array([self.u1[0], self.u2[0]])
         self.hi = np.array([self.u1[-1], self.u2[-1]])
         self._lo1, self._lo2 = float(self.u1[0]), float(self.u2[0])
         self._hi1, self._hi2 = float(self.u1[-1]), float(self.u2[-1])
         self._scalar = _ScalarPath(self)
-
-    def _compile_rules(self, rules: tuple[ctrl.Rule, ...]) -> None:
-        idx1, idx2, idxo, weight, labels = [], [], [], [], []
-        for rule in rules:
-            agg = rule.antecedent
-            if not isinstance(agg, ctrl.term.TermAggregate) or agg.kind != "and":
-                raise CompileError(f"rule {rule.label}: expected 'input1 & input2'")
-            if rule.and_func is not np.fmin:
-                raise CompileError(f"rule {rule.label}: expected AND = np.fmin")
-            by_var = {t.parent.label: t.label for t in (agg.term1, agg.term2)}
-            if set(by_var) != {INPUT1, INPUT2} or len(rule.consequent) != 1:
-                raise CompileError(f"rule {rule.label}: expected one term per input, one output")
-            (wt,) = rule.consequent
-            if wt.term.parent.label != OUTPUT:
-                raise CompileError(f"rule {rule.label}: consequent must be {OUTPUT!r}")
-            idx1.append(self.terms1.index(by_var[INPUT1]))
-            idx2.append(self.terms2.index(by_var[INPUT2]))
-            idxo.append(self.out_terms.index(wt.term.label))
-            weight.append(float(wt.weight))
-            labels.append(str(rule.label))
-        self.rule_in1 = np.array(idx1)
-        self.rule_in2 = np.array(idx2)
-        self.rule_out = np.array(idxo)
-        self.rule_weight = np.array(weight)
-        self.rule_labels = labels
-        # output terms that no rule names are skipped by scikit-fuzzy (their cut is None)
-        self.used_out = np.unique(self.rule_out)
 
     # --- the arithmetic -----------------------------------------------------------------
 
@@ -339,3 +325,46 @@ class _ScalarPath:
         if total <= 0.0:
             raise ValueError(f"{c.name}: every output term has zero activation")
         return moment / total
+
+
+def tables_from_skfuzzy(axis: FuzzyAxis) -> AxisTables:
+    """The sampled tables of a scikit-fuzzy axis (the reference path: imports scikit-fuzzy)."""
+    from skfuzzy import control as ctrl
+
+    terms1, terms2 = list(axis.input1.terms), list(axis.input2.terms)
+    out_terms = list(axis.output.terms)
+    rules = []
+    for rule in axis.rules:
+        agg = rule.antecedent
+        if not isinstance(agg, ctrl.term.TermAggregate) or agg.kind != "and":
+            raise CompileError(f"rule {rule.label}: expected 'input1 & input2'")
+        if rule.and_func is not np.fmin:
+            raise CompileError(f"rule {rule.label}: expected AND = np.fmin")
+        by_var = {t.parent.label: t.label for t in (agg.term1, agg.term2)}
+        if set(by_var) != {INPUT1, INPUT2} or len(rule.consequent) != 1:
+            raise CompileError(f"rule {rule.label}: expected one term per input, one output")
+        (wt,) = rule.consequent
+        if wt.term.parent.label != OUTPUT:
+            raise CompileError(f"rule {rule.label}: consequent must be {OUTPUT!r}")
+        rules.append(
+            (
+                terms1.index(by_var[INPUT1]),
+                terms2.index(by_var[INPUT2]),
+                out_terms.index(wt.term.label),
+                float(wt.weight),
+                str(rule.label),
+            )
+        )
+    return AxisTables(
+        axis.name,
+        tuple(terms1),
+        tuple(terms2),
+        tuple(out_terms),
+        np.asarray(axis.input1.universe, dtype=float),
+        np.asarray(axis.input2.universe, dtype=float),
+        np.asarray(axis.output.universe, dtype=float),
+        np.array([axis.input1[t].mf for t in terms1], dtype=float),
+        np.array([axis.input2[t].mf for t in terms2], dtype=float),
+        np.array([axis.output[t].mf for t in out_terms], dtype=float),
+        tuple(rules),
+    )

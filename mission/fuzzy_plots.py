@@ -1,8 +1,9 @@
 """The paper's Fig. 2 (membership functions) and Fig. 3 (control surface) as PNG files, pitch
 and yaw side by side (a run's ``fig12_memberships.png`` and ``fig13_surface.png``).
 
-Drawn from the same scikit-fuzzy objects the controllers compile (`tetherkite.mission.fuzzy`),
-the surface with the compiled evaluator. Headless (matplotlib Agg).
+Drawn from the same sampled tables the controllers compile (`tetherkite.mission.fuzzy_rules`,
+equal bit for bit to the scikit-fuzzy objects of `tetherkite.mission.fuzzy`, without importing
+scikit-fuzzy), the surface with the compiled evaluator. Headless (matplotlib Agg).
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tetherkite.mission.control_config import ControllerConfig, FuzzyAxisConfig  # noqa: E402
-from tetherkite.mission.fuzzy import build_axis  # noqa: E402
 from tetherkite.mission.fuzzy_compiled import CompiledFuzzy  # noqa: E402
+from tetherkite.mission.fuzzy_rules import axis_tables  # noqa: E402
 
 LABELS = {
     "pitch": (
@@ -43,7 +44,7 @@ def _save(fig, path: Path) -> Path:
 
 def control_surface(name: str, cfg: FuzzyAxisConfig, n: int = 41):
     """(X1, X2, Y) grids of the crisp output over both universes."""
-    compiled = CompiledFuzzy(build_axis(name, cfg))
+    compiled = CompiledFuzzy(axis_tables(name, cfg))
     x1 = np.linspace(compiled.u1[0], compiled.u1[-1], n)
     x2 = np.linspace(compiled.u2[0], compiled.u2[-1], n)
     g1, g2 = np.meshgrid(x1, x2)
@@ -52,12 +53,11 @@ def control_surface(name: str, cfg: FuzzyAxisConfig, n: int = 41):
 
 
 def _draw_mfs(axes, name: str, cfg: FuzzyAxisConfig) -> None:
-    axis = build_axis(name, cfg)
-    for ax, var, label in zip(
-        axes, (axis.input1, axis.input2, axis.output), LABELS[name], strict=True
-    ):
-        for term in var.terms.values():
-            ax.plot(var.universe, term.mf, label=term.label)
+    t = axis_tables(name, cfg)
+    variables = ((t.u1, t.mf1, t.terms1), (t.u2, t.mf2, t.terms2), (t.uo, t.mfo, t.out_terms))
+    for ax, (u, mfs, terms), label in zip(axes, variables, LABELS[name], strict=True):
+        for term, mf in zip(terms, mfs, strict=True):
+            ax.plot(u, mf, label=term)
         ax.set_xlabel(label, fontsize=9)
         ax.set_ylim(0.0, 1.05)
         ax.grid(alpha=0.3)

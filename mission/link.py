@@ -6,7 +6,9 @@ datagram, hostile input handled per datagram, and both vehicles' traffic, sent a
 one tlog.
 
 URLs follow mavutil's spelling: `udpin:HOST:PORT` listens there and answers whoever spoke last
-(what PX4 SITL expects on 14540); `udpout:HOST:PORT` sends there first.
+(what PX4 SITL expects on 14540); `udpout:HOST:PORT` sends there first. On a
+`tetherkite.common.transport.MemoryNetwork` (`network`) the same addresses live in memory, for
+runs in one process.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from tetherkite.common.endpoint import LOOPBACK, MavlinkEndpoint, parse_url
+from tetherkite.common.transport import UDP
 
 
 class TlogWriter:
@@ -66,6 +69,7 @@ class MavLink(MavlinkEndpoint):
         source_component: int = 190,
         signing_key: bytes | None = None,
         tlog: TlogWriter | None = None,
+        network=UDP,
     ):
         mode, host, port = parse_url(url)
         self.url = url
@@ -73,7 +77,8 @@ class MavLink(MavlinkEndpoint):
         if mode == "udpout":
             self.peer = (host, port)
             host, port = (LOOPBACK if host.startswith("127.") else "0.0.0.0"), 0
-        super().__init__(host, port, source_system, source_component, signing_key, rcvbuf=1 << 20)
+        src = (source_system, source_component)
+        super().__init__(host, port, *src, signing_key, rcvbuf=1 << 20, network=network)
         self.tlog = tlog
         self.foreign = 0
         self._peer_heard = -math.inf

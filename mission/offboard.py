@@ -20,6 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from tetherkite.common.signing import parse_signing_key
+from tetherkite.common.transport import UDP
 from tetherkite.mission import setpoints
 from tetherkite.mission.config import MissionConfig
 from tetherkite.mission.control_step import ControlStep
@@ -34,11 +35,17 @@ __all__ = ["MissionError", "OffboardMission"]
 class OffboardMission:
     """One flight of the scenario's mission against the two vehicles."""
 
-    def __init__(self, cfg: MissionConfig, lockstep: bool = False, log_dir: Path | None = None):
+    def __init__(
+        self,
+        cfg: MissionConfig,
+        lockstep: bool = False,
+        log_dir: Path | None = None,
+        network=UDP,
+    ):
         self.cfg = cfg
         self.lockstep = lockstep
         # links first: a port that cannot be bound fails before any file is written
-        self.vehicles = Vehicles(cfg, parse_signing_key(cfg.link.signing_key))
+        self.vehicles = Vehicles(cfg, parse_signing_key(cfg.link.signing_key), network)
         self.log_dir = Path(log_dir) if log_dir is not None else None
         self._tlog: TlogWriter | None = None
         self._log: RunLog | None = None
@@ -76,18 +83,27 @@ class OffboardMission:
             self.close()
         return 0
 
+    def lockstep_tick(self) -> bool:
+        """Run the next lockstep tick if both vehicles' markers for it are in; True if it ran.
+
+        The driver of a run in one process (tetherkite.app.inprocess) calls this (after
+        ``vehicles.pump(0.0)``) once the simulator has sent a tick."""
+        state = self.vehicles.state
+        marker = state["drone"].marker_ms
+        if (
+            marker is not None
+            and marker == state["rover"].marker_ms
+            and (self._last_marker_ms is None or marker > self._last_marker_ms)
+        ):
+            self._last_marker_ms = marker
+            self.tick(marker / 1e3, marker)
+            return True
+        return False
+
     def _run_lockstep(self) -> None:
         idle_since = time.monotonic()
-        state = self.vehicles.state
         while self.phase != "done":
-            marker = state["drone"].marker_ms
-            if (
-                marker is not None
-                and marker == state["rover"].marker_ms
-                and (self._last_marker_ms is None or marker > self._last_marker_ms)
-            ):
-                self._last_marker_ms = marker
-                self.tick(marker / 1e3, marker)
+            if self.lockstep_tick():
                 idle_since = time.monotonic()
                 continue
             if time.monotonic() - idle_since > max(5.0, self.cfg.link.heartbeat_timeout):
@@ -141,6 +157,7 @@ class OffboardMission:
             started=self.phase != "init",
             path_t=None if path_t0 is None else t - path_t0,
             fresh=self._fresh_telemetry(),
+            winch=self.vehicles.winch,
         )
         boot_ms = int(round(t * 1e3)) if tick_ms is None else tick_ms
         v = self.vehicles

@@ -68,7 +68,12 @@ CSV_COLUMNS: tuple[str, ...] = (
 )
 
 
+_COLUMN_SET = frozenset(CSV_COLUMNS)
+
+
 def _cell(value) -> str | int | float:
+    if type(value) is float:  # the common case first: most cells are plain floats
+        return "" if value != value else repr(value)
     if value is None:
         return ""
     if isinstance(value, bool | np.bool_):
@@ -83,18 +88,28 @@ class CsvLog:
 
     def __init__(self, path: str | os.PathLike[str]):
         self._file = open(path, "w", newline="")  # noqa: SIM115 - closed in close()
-        self._writer = csv.DictWriter(self._file, fieldnames=CSV_COLUMNS, extrasaction="raise")
-        self._writer.writeheader()
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(CSV_COLUMNS)
         self.rows = 0
 
     def write(self, row: Mapping[str, object]) -> None:
-        self._writer.writerow({k: _cell(v) for k, v in row.items()})
+        """One row; its keys must be ``CSV_COLUMNS``, missing ones are left empty."""
+        unknown = row.keys() - _COLUMN_SET
+        if unknown:
+            raise ValueError(f"log.csv: unknown columns {sorted(unknown)}")
+        get = row.get
+        self._writer.writerow([_cell(get(k)) for k in CSV_COLUMNS])
         self._file.flush()
         self.rows += 1
 
     def close(self) -> None:
         if not self._file.closed:
             self._file.close()
+
+
+def _floats(v):
+    """A numpy vector as a list of Python floats (the same values); anything else as it is."""
+    return v.tolist() if isinstance(v, np.ndarray) else v
 
 
 def _jsonable(obj):
@@ -124,6 +139,10 @@ def _numpy_default(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+# json.dumps builds an encoder per call; one, built once, writes the same bytes
+_ENCODER = json.JSONEncoder(separators=(",", ":"), default=_numpy_default, allow_nan=False)
+
+
 class JsonlLog:
     """One JSON object per line (the fuzzy decisions of each tick)."""
 
@@ -134,9 +153,7 @@ class JsonlLog:
     def write(self, record: Mapping[str, object]) -> None:
         try:
             # fast path: numpy scalars and arrays converted only where they occur
-            line = json.dumps(
-                record, separators=(",", ":"), default=_numpy_default, allow_nan=False
-            )
+            line = _ENCODER.encode(record)
         except ValueError:  # a NaN or inf somewhere: written as null
             line = json.dumps(_jsonable(dict(record)), separators=(",", ":"))
         self._file.write(line + "\n")
@@ -163,8 +180,12 @@ class RunLog:
         lc = rover.last_sample
         lc_w = world_vector(lc.force_ned) if lc is not None else np.full(3, np.nan)
         f, fr = inputs.force, inputs.force_rate
-        roll_pitch = inputs.drone_attitude if inputs.drone_attitude is not None else (None, None)
         tension = float(np.linalg.norm(f))
+        # 3-vectors as plain floats: each cell then takes _cell's first branch (same repr)
+        f, fr, lc_w = _floats(f), _floats(fr), _floats(lc_w)
+        rover_pos, rover_vel = _floats(inputs.rover_pos), _floats(inputs.rover_vel)
+        drone_pos, drone_vel = _floats(inputs.drone_pos), _floats(inputs.drone_vel)
+        roll_pitch = inputs.drone_attitude if inputs.drone_attitude is not None else (None, None)
         angle = math.atan2(-f[2], math.hypot(f[0], f[1])) if tension > 0 else math.nan
         wind = cmd.wind_estimate if cmd is not None and cmd.wind_estimate is not None else None
         w = wind if wind is not None else (None, None, None)
@@ -173,19 +194,19 @@ class RunLog:
             "t": t,
             "drone_mode": drone.mode,
             "armed": drone.armed,
-            "rover_x": inputs.rover_pos[0],
-            "rover_y": inputs.rover_pos[1],
-            "rover_z": inputs.rover_pos[2],
-            "rover_vx": inputs.rover_vel[0],
-            "rover_vy": inputs.rover_vel[1],
-            "rover_vz": inputs.rover_vel[2],
+            "rover_x": rover_pos[0],
+            "rover_y": rover_pos[1],
+            "rover_z": rover_pos[2],
+            "rover_vx": rover_vel[0],
+            "rover_vy": rover_vel[1],
+            "rover_vz": rover_vel[2],
             "rover_yaw": out.rover_yaw,
-            "drone_x": inputs.drone_pos[0],
-            "drone_y": inputs.drone_pos[1],
-            "drone_z": inputs.drone_pos[2],
-            "drone_vx": inputs.drone_vel[0],
-            "drone_vy": inputs.drone_vel[1],
-            "drone_vz": inputs.drone_vel[2],
+            "drone_x": drone_pos[0],
+            "drone_y": drone_pos[1],
+            "drone_z": drone_pos[2],
+            "drone_vx": drone_vel[0],
+            "drone_vy": drone_vel[1],
+            "drone_vz": drone_vel[2],
             "drone_roll": roll_pitch[0],
             "drone_pitch": roll_pitch[1],
             "drone_yaw": inputs.drone_yaw,

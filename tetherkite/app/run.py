@@ -1,10 +1,13 @@
-"""`tetherkite run [SCENARIO] [--out DIR] [--video/--no-video]`: one scenario, end to end.
+"""`tetherkite run [SCENARIO] [--out DIR] [--video/--no-video] [--transport memory|udp]`: one
+scenario, end to end.
 
-Starts the simulator (`tetherkite sim`, both vehicles' autopilots) and the ground client
-(`tetherkite mission`) as two processes joined by UDP on loopback, in lockstep, on ports chosen
-free by the OS so parallel runs never collide; shows the sim's progress; then judges the run
-(summary.json), draws the plots and renders the video. Exit code 0 if every criterion passed,
-1 if not, 2 if the scenario is bad (nothing is written then).
+Flies the simulator (both vehicles' autopilots) and the ground client in lockstep, then judges
+the run (summary.json), draws the plots and renders the video. ``--transport memory`` (the
+default): both in this process, the same MAVLink frames through the same code in memory
+(tetherkite.app.inprocess), proven to give the same files as UDP (tests/test_transport_memory.py).
+``--transport udp``: `tetherkite sim` and `tetherkite mission` as two processes joined by UDP on
+loopback, on ports chosen free by the OS so parallel runs never collide. Exit code 0 if every
+criterion passed, 1 if not, 2 if the scenario is bad (nothing is written then).
 """
 
 from __future__ import annotations
@@ -23,7 +26,13 @@ from pathlib import Path
 from typing import Any
 
 from tetherkite.app.criteria import format_value
+from tetherkite.app.inprocess import RunFailed, run_in_process
 from tetherkite.app.scenario import Scenario, ScenarioError, load_scenario
+
+__all__ = ["TRANSPORTS", "RunFailed", "execute", "free_udp_ports", "main", "run_processes"]
+
+#: How the simulator and the client are joined; the first is the default.
+TRANSPORTS = ("memory", "udp")
 
 PROGRESS = re.compile(r"progress t=([-+0-9.eE]+) rtf=([-+0-9.eE]+|inf|nan)")
 
@@ -73,10 +82,6 @@ def commands(scenario_file: Path, run_dir: Path, ports: list[int]) -> tuple[list
         "--log-dir", str(run_dir),
     ]  # fmt: skip
     return sim, mission
-
-
-class RunFailed(RuntimeError):
-    pass
 
 
 def run_processes(
@@ -181,13 +186,24 @@ def execute(
     video_fps: float = 25.0,
     workers: int | None = None,
     webm: bool = False,
+    transport: str = TRANSPORTS[0],
 ) -> dict[str, Any]:
-    """Run a loaded scenario into ``run_dir``; returns the summary (with timings added)."""
+    """Run a loaded scenario into ``run_dir`` over ``transport`` (one of :data:`TRANSPORTS`);
+    returns the summary (with timings added)."""
     from tetherkite.app import criteria, plots
 
+    if transport not in TRANSPORTS:
+        raise ValueError(f"transport: expected one of {', '.join(TRANSPORTS)}, got {transport!r}")
     run_dir.mkdir(parents=True, exist_ok=False)
     (run_dir / "scenario.toml").write_text(scenario.text, encoding="utf-8")
-    info = run_processes(scenario, run_dir, progress=progress)
+    if transport == "udp":
+        info = run_processes(scenario, run_dir, progress=progress)
+    else:
+        bar = _Bar(progress, scenario.duration)
+        try:
+            info = run_in_process(scenario, run_dir, on_progress=bar.update)
+        finally:
+            bar.close()
     summary = criteria.summarize(scenario, run_dir)
     problems = []
     if info["sim_rc"] != 0:
@@ -205,6 +221,7 @@ def execute(
             )  # fmt: skip
             summary["video_s"] = round(rendered.seconds, 2)
     summary["processes"] = {k: info[k] for k in ("sim_rc", "mission_rc")}
+    summary["transport"] = transport
     summary["problems"] = problems
     summary["wall_s"] = round(info["wall_s"], 2)
     if problems:
@@ -254,6 +271,12 @@ def parser() -> argparse.ArgumentParser:
         "--workers", type=int, default=None, help="video render workers (default: one per core)"
     )
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument(
+        "--transport",
+        choices=TRANSPORTS,
+        default=TRANSPORTS[0],
+        help="memory: simulator and client in this process (default); udp: two processes",
+    )
     return ap
 
 
@@ -294,9 +317,10 @@ def main(argv: list[str] | None = None) -> int:
         summary = execute(
             scenario, run_dir, video=args.video, progress=not args.no_progress,
             video_size=size, video_fps=args.video_fps, workers=args.workers, webm=args.webm,
+            transport=args.transport,
         )  # fmt: skip
     except KeyboardInterrupt:
-        print("interrupted: both processes stopped", file=sys.stderr)
+        print("interrupted: the run stopped", file=sys.stderr)
         return 130
     except RunFailed as err:
         print(f"run failed: {err}", file=sys.stderr)
