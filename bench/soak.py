@@ -21,14 +21,18 @@ invalid setpoints, bad datagrams, schedule rebases and its wall drift.
     python bench/soak.py [--minutes N]
 
 Last line: JSON {"minutes", "rss_growth_mb_per_hour_sim", "rss_growth_mb_per_hour_mission",
-"p99_latency_ms_first", "p99_latency_ms_last", "wall_drift_ms"}; growth is the least-squares
-slope of RSS [MiB] over time after the first sample interval, in MiB per hour.
+"p99_latency_ms_first", "p99_latency_ms_last", "wall_drift_ms", "reconnect_first_message_s",
+"reconnect_params_whole"}; growth is the least-squares slope of RSS [MiB] over time after the first
+sample interval, in MiB per hour. At the end the ground station is closed and a new one binds
+its port (a GCS restarted after hours): it must be served as at the start (the drone's first
+message, the whole parameter list).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import signal
@@ -150,6 +154,43 @@ class GroundStation(threading.Thread):
         return int(self.conn.mav_loss)
 
 
+def reconnect_check(gs: GroundStation, port: int, out, wait_s: float = 15.0) -> dict:
+    """The ground station goes away and a new one binds the same port (a GCS restarted after the
+    soak): seconds until the drone's first message reaches it, and whether its first parameter
+    list comes back whole, as at the start."""
+    gs.stop.set()
+    gs.join(5.0)
+    gs.conn.close()
+    t0 = time.monotonic()
+    fresh = GroundStation(port)
+    fresh.start()
+    first = math.nan
+    deadline = t0 + wait_s
+    while time.monotonic() < deadline:
+        with fresh.lock:
+            if math.isnan(first) and fresh.received:
+                first = time.monotonic() - t0
+            whole = fresh.param_count > 0 and fresh.params_seen >= fresh.param_count
+        if whole:
+            break
+        time.sleep(0.05)
+    with fresh.lock:
+        params = f"{fresh.params_seen}/{fresh.param_count}"
+        whole = fresh.param_count > 0 and fresh.params_seen >= fresh.param_count
+    rtt, _ = fresh.take()
+    fresh.stop.set()
+    fresh.join(5.0)
+    fresh.conn.close()
+    print(
+        f"reconnect: a new ground station on port {port}: first message after {first:.3f} s, "
+        f"parameters {params} in {time.monotonic() - t0:.2f} s, "
+        f"TIMESYNC p99 {float(np.percentile(rtt, 99)) if rtt else math.nan:.2f} ms",
+        file=out,
+        flush=True,
+    )
+    return {"reconnect_first_message_s": round(first, 3), "reconnect_params_whole": whole}
+
+
 def rss_mib(proc: psutil.Process) -> float:
     try:
         return proc.memory_info().rss / MIB
@@ -247,6 +288,7 @@ def soak(minutes: float, out=sys.stdout) -> dict:
                 file=out,
                 flush=True,
             )
+        reconnect = reconnect_check(gs, gcs, out)
     finally:
         gs.stop.set()
         for p in (mission, sim):
@@ -278,6 +320,7 @@ def soak(minutes: float, out=sys.stdout) -> dict:
         "p99_latency_ms_first": round(rows[0]["p99"], 3) if rows else None,
         "p99_latency_ms_last": round(rows[-1]["p99"], 3) if rows else None,
         "wall_drift_ms": round(rows[-1]["drift_ms"], 3) if rows else None,
+        **reconnect,
     }
     return result
 
