@@ -29,6 +29,9 @@ class AutopilotParams(BaseModel):
       ``"paper"`` (Eq. 20 with k_g^p, k_g^d).
     - ``k_g_p``, ``k_g_d``: gains of Eq. 20 along X_W, Y_W (paper: [0.4, 0.4], [1, 1]).
     - ``lockstep_timeout``: wall seconds the lockstep clock waits for a tick's setpoints.
+    - ``client_latency_ticks``: the ground client's latency in control ticks the lockstep clock
+      allows (the scenario's ``[rates] client_latency_ticks``): 0, tick k's setpoint acts from
+      t_k (the sim waits for it); 1, from t_k+1 (the sim steps [t_k, t_k+1] meanwhile).
     - ``start_airborne``: the drone starts armed in AUTO.LOITER, holding its start position, as a
       tethered drone already flying when the ground client connects (a scenario starts it in the
       air on its tether, and the scenario loader makes this the default there); ``False`` (the
@@ -78,6 +81,7 @@ class AutopilotParams(BaseModel):
     rover_speed_gain: float = Field(1.0, gt=0.0)
     rover_accept_radius: float = Field(0.05, ge=0.0)
     lockstep_timeout: float = Field(2.0, gt=0.0)
+    client_latency_ticks: Literal[0, 1] = 0
     start_airborne: bool = False
     # PX4's multicopter position control (mc_pos_control), PX4's names, units and defaults
     MPC_XY_P: float = Field(0.95, ge=0.0, le=2.0)

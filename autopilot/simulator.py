@@ -13,6 +13,14 @@ timed out is not waited for again until it sends a setpoint, so a client that di
 timeout, not one per tick. Before any client has answered, the sim holds tick 0 and re-sends its
 telemetry every 0.2 s of wall time. Commander timers run on sim time, so the same seed gives the
 same run however fast the machine.
+
+Pipelined lockstep (``client_latency_ticks = 1``, the scenario's ``[rates]``): the client's
+setpoint acts one tick late, as over a real offboard link, so both sides work at once. Once tick
+k's telemetry and markers have left, the sim steps [t_k, t_k+1] with the setpoint it has (tick
+k-1's) while the client computes tick k; it holds tick k+1's telemetry (markers last) until tick
+k's setpoints are in (or timed out), then sends it: tick k's setpoint acts from t_k+1. Tick 0 is
+the handshake of the unpipelined protocol (held and re-sent until a client answers), so tick 0's
+setpoint acts from t_0 to t_2.
 """
 
 from __future__ import annotations
@@ -97,6 +105,8 @@ class Simulator:
         self.params = autopilot_params or AutopilotParams()
         self.control_hz = float(control_hz)
         self.lockstep = bool(lockstep)
+        # 1: pipelined lockstep (the module's docstring); read once, a PARAM_SET cannot change it
+        self.client_latency_ticks = int(self.params.client_latency_ticks)
         self.world = World(world_params)
         self.dt = 1.0 / float(world_params.physics_hz)
         base = 0.0 if lockstep else None
@@ -253,17 +263,41 @@ class Simulator:
     def advance_tick(self) -> int:
         """Step physics to tick ``self.tick``'s time t_k, send that tick's telemetry with the
         markers last, record the truth; returns the tick's time_boot_ms."""
+        self._step_to_tick()
+        tick_ms = self._send_tick()
+        # after the tick has left: the client computes meanwhile (same snapshot either way)
+        self._record_tick()
+        return tick_ms
+
+    def _step_to_tick(self) -> None:
+        """Open tick ``self.tick``'s batch and step physics to its time t_k."""
         t_k = self._tick_time(self.tick)
         for m in self.mavlink:
             m.begin_batch()  # the tick's telemetry leaves in one go, marker last
         while self.t < t_k - 1e-9:
             self.physics_step()
+
+    def _send_tick(self) -> int:
+        """Send tick ``self.tick``'s markers, last, and its batch; returns its time_boot_ms."""
+        t_k = self._tick_time(self.tick)
         for m in self.mavlink:
             m.tick_marker(t_k)
             m.flush()
-        # after the tick has left: the client computes meanwhile (same snapshot either way)
-        self._record_tick()
         return int(round(1000.0 * t_k))
+
+    def step_ahead(self) -> None:
+        """Pipelined lockstep: on to the next tick k+1 and step [t_k, t_k+1] with the setpoints
+        in force, holding that tick's telemetry (sent by :meth:`send_tick` once tick k's
+        setpoints are read); the truth of t_k+1 is recorded before the client's tick-k commands
+        are read, as :meth:`advance_tick` records it before the wait."""
+        self.tick += 1
+        self._step_to_tick()
+        self._record_tick()
+
+    def send_tick(self) -> int:
+        """Pipelined lockstep: send the tick :meth:`step_ahead` stepped to (markers last);
+        returns its time_boot_ms."""
+        return self._send_tick()
 
     def waiting_for(self, tick_ms: int) -> set[int]:
         """The present vehicles (0 drone, 1 rover) still waiting for their tick setpoint; the
@@ -286,12 +320,39 @@ class Simulator:
         wall0, t0 = time.monotonic(), self.t
         last = [wall0]
         self.start_lockstep()
+        if self.client_latency_ticks:
+            self._run_pipelined(end, stop, progress, wall0, t0, last)
+            return
         while not stop.is_set():
             tick_ms = self.advance_tick()
             if self.t >= end - 1e-9:
                 break
             self._wait_setpoints(tick_ms, stop)
             self.tick += 1
+            if progress:
+                self._progress(wall0, t0, last)
+
+    def _run_pipelined(
+        self,
+        end: float,
+        stop: threading.Event,
+        progress: bool,
+        wall0: float,
+        t0: float,
+        last: list[float],
+    ) -> None:
+        """Pipelined lockstep (the module's docstring): tick k+1's physics overlaps the client's
+        tick k."""
+        tick_ms = self.advance_tick()  # tick 0
+        if self.t >= end - 1e-9:
+            return
+        self._wait_setpoints(tick_ms, stop)  # the handshake: held, re-sent until a client answers
+        while not stop.is_set():
+            self.step_ahead()  # the client computes tick_ms meanwhile, in its own process
+            self._wait_setpoints(tick_ms, stop)  # (after the handshake: already in)
+            tick_ms = self.send_tick()
+            if self.t >= end - 1e-9:
+                break
             if progress:
                 self._progress(wall0, t0, last)
 

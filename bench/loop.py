@@ -1,12 +1,15 @@
 """Closed-loop speed and CPU cost: the paper's fuzzy scenario in lockstep, both transports, beside
 the bare world.
 
-Measured in this one run, interleaved (udp, memory, bare; ``--repeat`` times), on the same
-scenario's world:
+Measured in this one run, interleaved (udp, memory, udp pipelined, bare; ``--repeat`` times), on
+the same scenario's world:
 
 - closed loop over UDP: `tetherkite sim --lockstep` and `tetherkite mission --lockstep` as two
   processes joined by MAVLink on loopback, timed from the moment the mission is up until the
   simulator has stepped through the whole scenario;
+- closed loop over UDP, pipelined: the same two processes on a copy of the scenario with
+  ``[rates] client_latency_ticks = 1`` (docs/interfaces.md, "Lockstep protocol"), so the
+  simulator steps tick k+1's physics while the client computes tick k;
 - closed loop in memory (the default of `tetherkite run`, `check` and sweeps): one process
   running both over the in-memory transport (tetherkite.app.inprocess), timed from the moment its
   modules are imported until the run has written its files;
@@ -21,7 +24,8 @@ children): what bounds a sweep on many cores.
 
 Prints a table (best and range of N), then as its last line, for the default (memory) path,
 `{"closed_loop_rtf": ..., "bare_physics_rtf": ..., "overhead_ratio": ..., "sim_s_per_cpu_s": ...,
-"segments": ...}` (best of N).
+"segments": ..., "pipelined_udp_rtf": ..., "pipelined_udp_sim_s_per_cpu_s": ...}` (best of N;
+the first five for the memory path).
 """
 
 from __future__ import annotations
@@ -89,6 +93,19 @@ def udp_seconds(scenario: Path, folder: Path) -> tuple[float, float]:
     return elapsed, _children_cpu() - cpu0
 
 
+def pipelined_copy(scenario: Path, folder: Path) -> Path:
+    """A copy of ``scenario`` in ``folder`` with ``[rates] client_latency_ticks = 1``."""
+    lines = load_scenario(scenario).text.splitlines()
+    if "[rates]" in (line.strip() for line in lines):
+        at = [line.strip() for line in lines].index("[rates]")
+        lines.insert(at + 1, "client_latency_ticks = 1")
+    else:
+        lines += ["", "[rates]", "client_latency_ticks = 1"]
+    copy = folder / f"{scenario.stem}-pipelined.toml"
+    copy.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return copy
+
+
 def memory_seconds(scenario: Path, folder: Path) -> tuple[float, float]:
     """(wall s from the process's imports done to its end, CPU s of the process)."""
     cpu0 = _children_cpu()
@@ -136,19 +153,27 @@ def main() -> int:
     scenario = scenario_path(args.scenario)
     scen = load_scenario(scenario)
     duration = scen.duration
-    runs: dict[str, list[tuple[float, float]]] = {"udp": [], "memory": []}
+    runs: dict[str, list[tuple[float, float]]] = {"udp": [], "memory": [], "pipelined": []}
     bare: list[float] = []
     for _ in range(max(1, args.repeat)):
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             runs["udp"].append(udp_seconds(scenario, Path(tmp)))
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             runs["memory"].append(memory_seconds(scenario, Path(tmp)))
+        with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
+            copy = pipelined_copy(scenario, Path(tmp))
+            runs["pipelined"].append(udp_seconds(copy, Path(tmp)))
         bare.append(bare_seconds(scenario))
     bare_rtf = duration / min(bare)
     fig = {}
     print(f"scenario {scenario.stem}, {duration:g} s of sim time, {len(bare)} runs interleaved")
     print(f"{'':<26}{'wall s':>8}{'real-time x (range)':>22}{'sim s / CPU s (range)':>24}")
-    for name, label in (("udp", "closed loop, udp (2 proc)"), ("memory", "closed loop, memory")):
+    cases = (
+        ("udp", "closed loop, udp (2 proc)"),
+        ("memory", "closed loop, memory"),
+        ("pipelined", "udp pipelined (latency 1)"),
+    )
+    for name, label in cases:
         walls, cpus = [w for w, _ in runs[name]], [c for _, c in runs[name]]
         rtf = [duration / w for w in walls]
         eff = [duration / c for c in cpus]
@@ -167,6 +192,8 @@ def main() -> int:
                 "overhead_ratio": round(bare_rtf / closed_rtf, 2),
                 "sim_s_per_cpu_s": round(per_cpu, 2),
                 "segments": scen.world.tether.segments,
+                "pipelined_udp_rtf": round(fig["pipelined"][0], 2),
+                "pipelined_udp_sim_s_per_cpu_s": round(fig["pipelined"][1], 2),
             }
         )
     )

@@ -16,6 +16,11 @@ stopped by ``faults.mission_stop_at``) is timed out at once, where over UDP the 
 ``lockstep_timeout`` wall seconds first. The run folder gets the files the two processes write:
 truth.npz, log.csv, explain.jsonl, telemetry.tlog, sim.stderr.txt and mission.stderr.txt.
 
+Pipelined lockstep (``[rates] client_latency_ticks = 1``) keeps its order here too: the
+simulator steps tick k+1's physics, holding its telemetry, before it reads the client's tick-k
+setpoints, so the run is the one two processes fly (the same truth.npz, log.csv, explain.jsonl),
+only not faster: in one thread nothing overlaps (``tetherkite run`` flies it over UDP).
+
 The ground client still reads its own tables of the scenario file
 (:func:`tetherkite.mission.scenario_reader.load_mission_config`), as ``tetherkite mission`` does;
 ``tetherkite mission`` itself stays a process free of simulator code.
@@ -105,8 +110,9 @@ def run_in_process(
             try:
                 sim.start_lockstep()
                 vehicles = mission.vehicles
+                pipelined = bool(sim.client_latency_ticks)
+                tick_ms = sim.advance_tick()
                 while True:
-                    tick_ms = sim.advance_tick()
                     if client is not None:
                         try:
                             vehicles.pump(0.0)
@@ -117,11 +123,22 @@ def run_in_process(
                             client_failed()
                     if sim.t >= end - 1e-9:
                         break
+                    # pipelined: the next tick's physics before this tick's setpoints are read
+                    # (after tick 0, the handshake, which reads them first as over UDP)
+                    ahead = pipelined and sim.tick > 0
+                    if ahead:
+                        sim.step_ahead()
                     sim.poll()
                     waiting = sim.waiting_for(tick_ms)
                     if waiting:
                         sim.time_out(tick_ms, waiting)
-                    sim.tick += 1
+                    if not pipelined:
+                        sim.tick += 1
+                        tick_ms = sim.advance_tick()
+                    else:
+                        if not ahead:
+                            sim.step_ahead()
+                        tick_ms = sim.send_tick()
                     now = time.monotonic()
                     if now - last >= PROGRESS_EVERY_S:
                         last = now

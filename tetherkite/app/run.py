@@ -8,6 +8,10 @@ default): both in this process, the same MAVLink frames through the same code in
 ``--transport udp``: `tetherkite sim` and `tetherkite mission` as two processes joined by UDP on
 loopback, on ports chosen free by the OS so parallel runs never collide. Exit code 0 if every
 criterion passed, 1 if not, 2 if the scenario is bad (nothing is written then).
+
+A pipelined scenario (``[rates] client_latency_ticks = 1``) keeps ``memory`` as its default too:
+it flies the same files either way (tests/test_pipelined_lockstep.py), and only ``udp`` overlaps
+the two sides, which pays only with a second core free (bench/loop.py measures both).
 """
 
 from __future__ import annotations

@@ -76,9 +76,13 @@ class WorldSection(_Strict):
 
 
 class Rates(_Strict):
-    """``[rates]``: the control rate R of the lockstep protocol (tick k at t_k = k / R)."""
+    """``[rates]``: the control rate R of the lockstep protocol (tick k at t_k = k / R), and
+    ``client_latency_ticks``: 0, tick k's setpoint acts from t_k (the simulator waits for it);
+    1, from t_k+1, as over a real offboard link: the simulator steps [t_k, t_k+1] while the
+    client computes tick k (docs/interfaces.md, "Lockstep protocol")."""
 
     control_hz: float = Field(50.0, gt=0, le=1000)
+    client_latency_ticks: int = Field(0, ge=0, le=1, strict=True)
 
 
 class Faults(_Strict):
@@ -225,8 +229,17 @@ def load_scenario(path: str | Path | None) -> Scenario:
     world = validate(file, WorldParams, _world_dict(top), _world_loc)
     # A scenario's drone starts in the air on its tether: unless told otherwise its firmware
     # starts armed and holding there (tetherkite.autopilot.params: start_airborne).
+    if "client_latency_ticks" in top.autopilot:
+        raise ScenarioError(
+            file,
+            "autopilot.client_latency_ticks",
+            "no such key here: set [rates] client_latency_ticks",
+            top.autopilot["client_latency_ticks"],
+        )
+    # the lockstep clock's latency is the firmware side's to keep: [rates] sets it there
+    latency = {"client_latency_ticks": top.rates.client_latency_ticks}
     autopilot = validate(
-        file, AutopilotParams, {"start_airborne": True, **top.autopilot}, ("autopilot",)
+        file, AutopilotParams, {"start_airborne": True, **top.autopilot, **latency}, ("autopilot",)
     )
     mission = mission_config_from(file, raw, drone_mass=world.drone.resolved_mass())
     if "start" not in top.drone:
