@@ -157,3 +157,42 @@ def test_tension_colours_grade_from_slack_to_twice_nominal():
     red = tension_colour(8.0, 4.0)
     assert green[1] == 1.0 and green[0] == 0.0
     assert red[0] == 1.0 and red[1] == 0.0
+
+
+def test_winch_line_is_covered_by_capsules_that_end_at_the_first_joint():
+    """With a winch the first span (anchor to the first joint) is metres long: its capsules
+    share it evenly and the chain's capsules keep their own length, so nothing is drawn past the
+    drone (a 5 m capsule per link once overshot it by metres)."""
+    import pybullet as p
+
+    from tetherkite.app.video_scene import Scene
+
+    scene = Scene(3, 0.4, 160, 120, None, anchor_capsules=4)
+    try:
+        pts = np.array([[0, 0, 0], [0, 0, 1.6], [0, 0, 2.0], [0, 0, 2.4]], dtype=float)
+        scene.pose([5, 5, 0], [0, 0, 0, 1], [0, 0, 2.4], [0, 0, 0, 1], pts, [4, 4, 4], 4.0)
+        z = [
+            p.getBasePositionAndOrientation(b, physicsClientId=scene.client)[0][2]
+            for b in scene.segments
+        ]
+        assert len(z) == 3 + 4 - 1
+        assert np.allclose(z, [0.2, 0.6, 1.0, 1.4, 1.8, 2.2], atol=1e-9)
+        assert max(z) + 0.2 <= 2.4 + 1e-9  # the last capsule ends at the drone
+    finally:
+        p.disconnect(physicsClientId=scene.client)
+
+
+def test_hud_says_when_the_tether_parted_and_the_length_out():
+    from tetherkite.app.video_hud import HudData, draw
+
+    base = dict(t=22.4, tension=0.02, t_eq=4.0, band=None, alpha=1.4, alpha_eq=1.22,
+                wind=(0.0, 0.0), activation=None, sentence="")  # fmt: skip
+    plain = draw(np.full((480, 640, 3), 120, np.uint8), HudData(**base))
+    parted = draw(
+        np.full((480, 640, 3), 120, np.uint8), HudData(**base, length=5.0, parted_at=20.84)
+    )
+    band = (slice(104, 150), slice(0, 300))  # under the top-left panel
+    red = (parted[band][..., 2] > 200) & (parted[band][..., 1] < 120)
+    assert red.sum() > 200, "no red banner under the panel"
+    assert not ((plain[band][..., 2] > 200) & (plain[band][..., 1] < 120)).any()
+    assert (parted[:104, 230:300] != plain[:104, 230:300]).any(), "no length on the panel"

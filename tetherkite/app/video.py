@@ -139,8 +139,12 @@ def build_frames(
     points = np.asarray(truth["tether_points"], dtype=float)
     seg = np.asarray(truth.get("tether_segment_tension", np.zeros((len(t), 0))), dtype=float)
     lengths = np.linalg.norm(np.diff(points, axis=1), axis=2)
+    links = lengths[:, 1:] if lengths.shape[1] > 1 else lengths
+    seg_len = float(links.max()) if links.size and links.max() > 0 else 0.1
+    first_span = float(lengths[:, 0].max()) if lengths.size else 0.0
     rover, drone = np.asarray(truth["rover_pos"], float), np.asarray(truth["drone_pos"], float)
     wind = np.asarray(truth["wind_force"], dtype=float)
+    winch_len = truth.get("winch_length")
     shot = chase_camera(rover[idx], drone[idx], points[idx], width, height)
     proj = perspective(width, height)
     step = max(1, len(t) // PATH_POINTS)
@@ -179,13 +183,17 @@ def build_frames(
                     "wind": (float(wind[i, 0]), float(wind[i, 1])),
                     "activation": (decision or {}).get("activation"),
                     "sentence": (decision or {}).get("sentence", ""),
+                    "length": None if winch_len is None else float(winch_len[i]),
+                    "parted_at": _parted_at(truth, i),
                 },
             }
         )
     scene = {
         "segments": points.shape[1] - 1,
-        # capsules as long as the longest stretch seen: overlapping, never gapped
-        "segment_length": float(lengths.max()) if lengths.size else 0.1,
+        # capsules as long as the longest link seen: overlapping, never gapped; the first span
+        # (anchor to chain, the winch's paid-out line) gets as many of them as it needs
+        "segment_length": seg_len,
+        "anchor_capsules": max(1, math.ceil(first_span / seg_len)),
         "goal": settings["goal"],
         "t_eq": settings["t_eq"],
         "alpha_eq": settings["alpha_eq"],
@@ -193,6 +201,13 @@ def build_frames(
         "notes": settings["notes"],
     }
     return frames, scene
+
+
+def _parted_at(truth, i: int) -> float | None:
+    """Sim time at which the tether parted, from tick ``i`` on (truth ``winch_broken``)."""
+    if "winch_broken" not in truth or not bool(truth["winch_broken"][i]):
+        return None
+    return float(truth["winch_break_t"][i] - truth["t"][0])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -236,8 +251,9 @@ def _init_worker(scene_conf: dict[str, Any], width: int, height: int, log: str |
 
     _CONF = scene_conf
     _SCENE = Scene(
-        scene_conf["segments"], scene_conf["segment_length"], width, height, scene_conf["goal"]
-    )
+        scene_conf["segments"], scene_conf["segment_length"], width, height, scene_conf["goal"],
+        anchor_capsules=scene_conf.get("anchor_capsules", 1),
+    )  # fmt: skip
 
 
 def _render_chunk(chunk: list[dict[str, Any]]) -> tuple[list[bytes], str]:

@@ -33,6 +33,8 @@ class HudData:
     wind: tuple[float, float]  # N, X_W and Y_W
     activation: list[list[float]] | None  # 5x5 or None
     sentence: str
+    length: float | None = None  # m of line out, with a winch
+    parted_at: float | None = None  # s, once the tether has parted
 
 
 def _panel(img: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> None:
@@ -56,17 +58,25 @@ def draw(img_bgr: np.ndarray, d: HudData) -> np.ndarray:
     line = int(20 * k)
 
     # top-left: time, tension gauge, angle
-    _panel(img_bgr, 0, 0, int(230 * k), int(104 * k))
+    _panel(img_bgr, 0, 0, int((230 if d.length is None else 300) * k), int(104 * k))
     _text(
         img_bgr, f"t = {d.t:6.2f} s", (pad, pad + line - int(4 * k)), s * 1.2, thick=max(1, int(k))
     )
     _gauge(img_bgr, d, pad, pad + line + int(4 * k), int(210 * k), int(16 * k), s)
     _text(
         img_bgr,
-        f"alpha = {math.degrees(d.alpha):5.1f} deg (eq {math.degrees(d.alpha_eq):.0f})",
+        f"alpha = {math.degrees(d.alpha):5.1f} deg (eq {math.degrees(d.alpha_eq):.0f})"
+        + ("" if d.length is None else f"  l = {d.length:4.2f} m"),
         (pad, pad + 4 * line),
         s,
     )
+    if d.parted_at is not None:
+        # after a break T and alpha are the loose chain's: say so above everything else
+        msg = f"TETHER PARTED at t = {d.parted_at:.2f} s"
+        (tw, th), _ = cv2.getTextSize(msg, FONT, s * 1.3, max(1, int(2 * k)))
+        x, y = pad, int(104 * k) + th + 2 * pad  # under the top-left panel, off the centre
+        _panel(img_bgr, x - pad, y - th - pad, x + tw + pad, y + pad)
+        _text(img_bgr, msg, (x, y), s * 1.3, (60, 60, 255), max(1, int(2 * k)))
 
     # top-right: wind arrow
     r = int(38 * k)

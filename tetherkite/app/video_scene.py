@@ -204,7 +204,12 @@ class Scene:
         width: int,
         height: int,
         goal: tuple[float, float] | None = None,
+        anchor_capsules: int = 1,
     ):
+        """``anchor_capsules``: capsules along the first span (the rover's anchor to the first
+        joint: the elastic element and the first link), which with a winch carries the line paid
+        out beyond the chain and can be metres long (``tetherkite.sim.winch``): enough capsules
+        of ``segment_length`` to cover its longest stretch."""
         self.width, self.height = width, height
         self.client = p.connect(p.DIRECT)
         self.renderer, self.renderer_name = p.ER_TINY_RENDERER, "tiny"
@@ -236,11 +241,12 @@ class Scene:
             rgbaColor=(0.5, 0.5, 0.5, 1),
             physicsClientId=c,
         )
+        self._first = max(1, int(anchor_capsules))
         self.segments = [
             p.createMultiBody(baseMass=0, baseVisualShapeIndex=shape, physicsClientId=c)
-            for _ in range(segments)
+            for _ in range(segments + self._first - 1)
         ]
-        self._colours: list[tuple | None] = [None] * segments
+        self._colours: list[tuple | None] = [None] * len(self.segments)
 
     def _shape(self, kind: str, size, rgba, scale: float, at=(0, 0, 0)) -> int:
         kw = {"rgbaColor": rgba, "visualFramePosition": at, "physicsClientId": self.client}
@@ -320,15 +326,19 @@ class Scene:
         c = self.client
         self._show("drone", int(levels[0]), drone_pos, drone_quat)
         self._show("rover", int(levels[1]), rover_pos, rover_quat)
-        for i, body in enumerate(self.segments):
+        for k, body in enumerate(self.segments):
+            # capsules 0 .. first-1 share the first span, evenly; the rest one chain link each
+            i, part = (0, k) if k < self._first else (k - self._first + 1, 0)
             a, b = np.asarray(points[i], float), np.asarray(points[i + 1], float)
+            if i == 0 and self._first > 1:
+                a, b = a + (b - a) * part / self._first, a + (b - a) * (part + 1) / self._first
             p.resetBasePositionAndOrientation(
                 body, 0.5 * (a + b), _capsule_orientation(b - a), physicsClientId=c
             )
             colour = tension_colour(float(seg_tension[i]) if i < len(seg_tension) else 0.0, t_ref)
-            if colour != self._colours[i]:  # changeVisualShape is not free: only on change
+            if colour != self._colours[k]:  # changeVisualShape is not free: only on change
                 p.changeVisualShape(body, -1, rgbaColor=colour, physicsClientId=c)
-                self._colours[i] = colour
+                self._colours[k] = colour
 
     def render(self, view: np.ndarray) -> np.ndarray:
         """The current scene seen through ``view`` (row-major 4x4) as RGBA uint8 (h, w, 4)."""
