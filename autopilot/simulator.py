@@ -39,8 +39,10 @@ from tetherkite.autopilot.truth import TruthRecorder
 from tetherkite.common.geodesy import GeodeticOrigin
 
 TICK0_RESEND_S = 0.2
-# Real time: this far behind the wall clock [s], the schedule is rebased (counted)
-REALTIME_REBASE_S = 0.25
+# Real time: less far behind the wall clock [s] the steps due are caught up, farther the schedule
+# is rebased (counted). A soak beside a CI run measured a 0.45 s stall of the whole process: with
+# 0.25 s it cost the run 450 ms against the wall for good, caught up it costs ~0.1 s of CPU.
+REALTIME_REBASE_S = 1.0
 
 
 # Wheel speed limit of the drive [rad/s]: about 2 m/s on 33 mm wheels, above any speed the
@@ -219,10 +221,12 @@ class Simulator:
         """Physics paced to the wall clock: step n of the run is due at ``wall0 + n * dt``, n an
         integer (a product, not a running sum: no float error builds up over hours).
 
-        Far behind (more than REALTIME_REBASE_S late: a suspended or overloaded machine) the
-        schedule is moved to now instead of bursting steps to catch up; each such jump is counted
-        in ``realtime_rebases`` and its wall time summed in ``realtime_rebased_s``, so a run that
-        lost time says so. ``realtime_drift_s``: wall time minus sim time run, at the end."""
+        Behind by up to REALTIME_REBASE_S (the process descheduled for a while) the steps due run
+        back to back, the links read between them, until the schedule is met again: the physics
+        stays locked to the wall clock. Farther behind (a machine that cannot keep up, a suspend)
+        the schedule is moved to now instead; each such jump is counted in ``realtime_rebases``
+        and its wall time summed in ``realtime_rebased_s``, so a run that lost time says so.
+        ``realtime_drift_s``: wall time minus sim time run, at the end."""
         wall0, t0 = time.monotonic(), self.t
         start, last = wall0, [wall0]
         n = 0
