@@ -199,11 +199,9 @@ class RoverMavlink(MavlinkVehicle):
             return Result.UNSUPPORTED, None
         instance = cmd.param(1, 1.0)
         if instance not in (0.0, 1.0):
-            self.statustext(f"Winch: no instance {instance:g}", warn)
-            return Result.DENIED, None
+            return self._winch_denied(f"Winch: no instance {instance:g}")
         if self.control.tether_break is not None:
-            self.statustext("Winch: tether parted", warn)
-            return Result.DENIED, None
+            return self._winch_denied("Winch: tether parted")
         action = cmd.param(2, -1.0)
         length = float(s.winch.length)
         if action == mavlink2.WINCH_RELAXED:
@@ -213,17 +211,20 @@ class RoverMavlink(MavlinkVehicle):
             delta = cmd.param(3, math.nan)
             why = w.check(length, WinchMode.LENGTH, delta)
             if why:
-                self.statustext(why, warn)
-                return Result.DENIED, None
+                return self._winch_denied(why)
             w.go_to(length + delta, abs(cmd.param(4, 0.0)))
             return Result.ACCEPTED, None
         if action == mavlink2.WINCH_RATE_CONTROL:
             rate = cmd.param(4, math.nan)
             why = w.check(length, WinchMode.RATE, rate)
             if why:
-                self.statustext(why, warn)
-                return Result.DENIED, None
+                return self._winch_denied(why)
             w.run_at(rate)
             return Result.ACCEPTED, None
         self.statustext(f"Winch: action {action:g} unsupported", warn)
         return Result.UNSUPPORTED, None
+
+    def _winch_denied(self, why: str) -> Answer:
+        """A DO_WINCH refused: DENIED, and why as a STATUSTEXT (warning)."""
+        self.statustext(why, mavlink2.MAV_SEVERITY_WARNING)
+        return Result.DENIED, None

@@ -17,3 +17,25 @@ def scenario_variant(
     path = out / f"{name}.toml"
     path.write_text(text)
     return path
+
+
+#: the run files the transports must give byte for byte alike
+COMPARED = ("truth.npz", "log.csv", "explain.jsonl")
+
+
+def fly(scenario_file: Path, run_dir: Path, transport: str) -> dict:
+    """Run ``scenario_file`` into ``run_dir`` over ``transport`` ("udp": two processes,
+    "memory": one), asserting both sides exited cleanly; returns the run's info."""
+    from tetherkite.app.inprocess import run_in_process
+    from tetherkite.app.run import run_processes
+    from tetherkite.app.scenario import load_scenario
+
+    scenario = load_scenario(scenario_file)
+    run_dir.mkdir(parents=True)
+    (run_dir / "scenario.toml").write_text(scenario.text, encoding="utf-8")
+    if transport == "udp":
+        info = run_processes(scenario, run_dir, progress=False, timeout=300)
+    else:
+        info = run_in_process(scenario, run_dir, timeout=300)
+    assert info["sim_rc"] == 0 and info["mission_rc"] == 0, info
+    return info

@@ -18,32 +18,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _scenario_helpers import scenario_variant
+from _scenario_helpers import COMPARED, scenario_variant
+from _scenario_helpers import fly as _fly
 
-from tetherkite.app.inprocess import run_in_process
-from tetherkite.app.run import execute, free_udp_ports, run_processes
+from tetherkite.app.run import execute, free_udp_ports
 from tetherkite.app.scenario import ScenarioError, load_scenario
 from tetherkite.autopilot.simulator import Simulator
 from tetherkite.common.px4_modes import OFFBOARD
 
-COMPARED = ("truth.npz", "log.csv", "explain.jsonl")
 RATES, AUTOPILOT = r"^\[rates\]$", r"^\[autopilot\]$"  # paper-fuzzy's tables
 
 
 def _variant(tmp: Path, name: str, latency: int) -> Path:
     return scenario_variant(tmp, name, {RATES: f"[rates]\nclient_latency_ticks = {latency}"})
-
-
-def _fly(scenario_file: Path, run_dir: Path, transport: str) -> dict:
-    scenario = load_scenario(scenario_file)
-    run_dir.mkdir(parents=True)
-    (run_dir / "scenario.toml").write_text(scenario.text, encoding="utf-8")
-    if transport == "udp":
-        info = run_processes(scenario, run_dir, progress=False, timeout=300)
-    else:
-        info = run_in_process(scenario, run_dir, timeout=300)
-    assert info["sim_rc"] == 0 and info["mission_rc"] == 0, info
-    return info
 
 
 def _files(run_dir: Path) -> dict[str, bytes]:

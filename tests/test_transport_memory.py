@@ -14,25 +14,10 @@ import os
 from pathlib import Path
 
 import numpy as np
-from _scenario_helpers import scenario_variant
+from _scenario_helpers import COMPARED, scenario_variant
+from _scenario_helpers import fly as _fly
 
-from tetherkite.app.inprocess import run_in_process
-from tetherkite.app.run import run_processes
-from tetherkite.app.scenario import load_scenario, scenario_path
-
-COMPARED = ("truth.npz", "log.csv", "explain.jsonl")
-
-
-def _fly(scenario_file: Path, run_dir: Path, transport: str) -> dict:
-    scenario = load_scenario(scenario_file)
-    run_dir.mkdir(parents=True)
-    (run_dir / "scenario.toml").write_text(scenario.text, encoding="utf-8")
-    if transport == "udp":
-        info = run_processes(scenario, run_dir, progress=False, timeout=300)
-    else:
-        info = run_in_process(scenario, run_dir, timeout=300)
-    assert info["sim_rc"] == 0 and info["mission_rc"] == 0, info
-    return info
+from tetherkite.app.scenario import scenario_path
 
 
 def _frame_types(tlog: Path) -> list[int]:
