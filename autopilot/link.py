@@ -24,6 +24,7 @@ import struct
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.autopilot.streams import ONBOARD, PX4_STREAM_HZ, StreamScheduler
+from tetherkite.common import mavlink_codec
 from tetherkite.common.endpoint import MavlinkEndpoint
 from tetherkite.common.transport import UDP
 
@@ -109,12 +110,13 @@ class UdpLink(MavlinkEndpoint):
         self.send_frames(frames or (), self.peer or self.dest)
 
     def send(self, msg) -> None:
-        """Pack and send one pymavlink message object (sequence and signature added here).
+        """Pack and send one pymavlink message object (sequence and signature added here), by
+        tetherkite.common.mavlink_codec: pymavlink's ``mav.send`` bytes, at less cost.
 
         A value that cannot be packed (e.g. a float beyond float32) is counted, not raised: the
         simulation must not stop because one telemetry message is unsendable."""
         try:
-            self.mav.send(msg)
+            mavlink_codec.send(self.mav, msg)
         except (OverflowError, ValueError, TypeError, struct.error):
             self.send_errors += 1
 

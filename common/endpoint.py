@@ -22,6 +22,7 @@ from collections.abc import Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from tetherkite.common.mavlink_codec import parse_datagram
 from tetherkite.common.signing import VerifyingMAVLink, signing_clock
 from tetherkite.common.transport import (  # noqa: F401 - udp_socket, read_datagram: re-exported
     MAX_DATAGRAM,
@@ -106,8 +107,9 @@ class MavlinkEndpoint:
     ``allow_unsigned(msg_id)`` says so (by default never). Counters: ``datagrams`` read,
     ``bad_data`` (datagrams pymavlink chokes on and each BAD_DATA piece), ``send_errors``.
 
-    pymavlink's ``self.mav.send(msg)`` packs a message (sequence number and signature added)
-    and hands the frame to :meth:`write`, the user's send policy.
+    ``mavlink_codec.send(self.mav, msg)`` (pymavlink's ``self.mav.send(msg)``, faster) packs a
+    message (sequence number and signature added) and hands the frame to :meth:`write`, the
+    user's send policy.
     """
 
     def __init__(
@@ -159,7 +161,14 @@ class MavlinkEndpoint:
         pymavlink parses a byte stream: a frame cut short at the end of one datagram would stay in
         its buffer and swallow the first frames of the next datagram, so one hostile or truncated
         datagram could make the vehicle (or the ground client) lose the valid command after it.
-        Over UDP each datagram stands alone, so nothing is carried over."""
+        Over UDP each datagram stands alone, so nothing is carried over.
+
+        A datagram of clean unsigned MAVLink 2 frames on a link without a key is parsed by
+        tetherkite.common.mavlink_codec (the same messages, a third of the cost); anything else
+        by pymavlink, which counts and checks it."""
+        msgs = parse_datagram(self.mav, data)
+        if msgs is not None:
+            return msgs
         _reset_parser(self.mav)
         try:
             msgs = self.mav.parse_buffer(data) or []

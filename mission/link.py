@@ -21,6 +21,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from tetherkite.common import mavlink_codec
 from tetherkite.common.endpoint import LOOPBACK, MavlinkEndpoint, parse_url
 from tetherkite.common.transport import UDP
 
@@ -118,7 +119,7 @@ class MavLink(MavlinkEndpoint):
                 out.extend(msgs)
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
-        frame = msg.pack(self.mav)
+        frame = mavlink_codec.pack(msg, self.mav)  # msg.pack(self.mav)'s bytes, at less cost
         # each frame its own sequence number, as mav.send would give it: PX4 counts lost
         # frames by the gaps (a constant 0 would read as heavy loss)
         self.mav.seq = (self.mav.seq + 1) % 256
