@@ -132,6 +132,14 @@ def mpc_params(params: AutopilotParams, physics: DronePhysics) -> MpcParams:
     )
 
 
+def _ned(v) -> np.ndarray:
+    """``frames.enu_to_ned`` of a state's float tuple (its finite check without numpy)."""
+    x, y, z = v
+    if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
+        return np.array(frames.swap_enu_ned(x, y, z))
+    return frames.enu_to_ned(v)  # its ValueError
+
+
 def _nan3() -> np.ndarray:
     return np.full(3, np.nan)
 
@@ -216,9 +224,11 @@ class DroneControl(VehicleControl):
         if first:
             self.home_ned = frames.enu_to_ned(state.drone_pos)
         self.state = state
-        self.rot = rot = frames.quat_xyzw_rows(state.drone_quat.tolist())
+        # the float tuples of a StepView (no snapshot built at every physics step)
+        vehicles = state.vehicles
+        self.rot = rot = frames.quat_xyzw_rows(vehicles[5])
         self.eta = frames.paper_euler_from_rows(rot)
-        self.rate_flu = frames.body_rate_flu_rows(rot, state.drone_omega.tolist())
+        self.rate_flu = frames.body_rate_flu_rows(rot, vehicles[7])
         if first:
             if self.params.start_airborne:
                 self.land_detector = LandDetector(landed=False)
@@ -398,7 +408,7 @@ class DroneControl(VehicleControl):
 
     def _detect_landing(self, now: float) -> None:
         s = self.state
-        vel = s.drone_vel
+        vel = s.vehicles[6]
         vz = -float(vel[2])
         vxy = math.hypot(float(vel[0]), float(vel[1]))
         p, q, _ = self.rate_flu
@@ -502,7 +512,7 @@ class DroneControl(VehicleControl):
     def _vel_step(self, s, now: float) -> None:
         """The velocity derivative estimate at the position-control rate: PX4 feeds its
         low-passed d/dt to the D term (MPC_VELD_LP) and the land detector reads it."""
-        vel = frames.enu_to_ned(s.drone_vel)
+        vel = _ned(s.vehicles[6])
         dt = 0.0 if self._vel_t is None else now - self._vel_t
         if self._vel_prev is not None and dt > 0.0:
             raw = (vel - self._vel_prev) / dt
@@ -521,8 +531,9 @@ class DroneControl(VehicleControl):
         dt = 0.04 if self._pc_last is None else now - self._pc_last
         self._pc_last = now
         dt = min(max(dt, 0.002), 0.04)  # PositionControl's dt, PX4 constrains it to 2..40 ms
-        pos = frames.enu_to_ned(s.drone_pos)
-        vel = frames.enu_to_ned(s.drone_vel)
+        vehicles = s.vehicles
+        pos = _ned(vehicles[4])
+        vel = _ned(vehicles[6])
         # acc_lp is d/dt of the NED velocity (PX4's vel_dot, for the D term)
         est = VehicleState(pos, vel, self._acc_lp.copy(), self._yaw_ned())
         limits = Limits()

@@ -131,7 +131,8 @@ class RoverControl(VehicleControl):
             self._sp_cache, self._sp_world = sp, (goal, vel)
         goal, vel = self._sp_world
         p = self.params
-        px, py, _ = s.rover_pos.tolist()
+        vehicles = s.vehicles  # the float tuples of a StepView (no snapshot per physics step)
+        px, py, _ = vehicles[0]
         if p.rover_law == "paper":
             v_ref = reference_velocity_xy(px, py, goal, vel, p.k_g_p, p.k_g_d)
         else:
@@ -139,7 +140,7 @@ class RoverControl(VehicleControl):
                 px, py, goal, vel, p.rover_speed_gain, p.rover_max_speed, p.rover_accept_radius
             )
         self.v_ref = v_ref
-        yaw = frames.paper_yaw_of_quat_xyzw(s.rover_quat.tolist())
+        yaw = frames.paper_yaw_of_quat_xyzw(vehicles[1])
         v, w = unicycle_command(v_ref, yaw, p.rover_heading_gain)
         ph = self.physics
         self.wheels = wheel_speeds(v, w, ph.wheel_radius, ph.track, ph.max_wheel_speed)

@@ -137,9 +137,10 @@ class Simulator:
         self._traced_sp = None
         self._absent: set[int] = set()
         self._answered = False
-        state = self.world.state()
+        state = self.world.view()
         for v in self.vehicles:
             v.observe(state)
+        #: the world after the last physics step (a StepView: its WorldState is ``full()``)
         self.state = state
         # the sockets to wait on (none on a memory network: its driver never waits)
         self._fds = [lk.sock for m in self.mavlink for lk in m.links if lk.sock is not None]
@@ -179,7 +180,9 @@ class Simulator:
         self.rover.actuate_winch(world, self.dt)
         world.step()
         self.steps += 1
-        state = world.state()
+        # the firmware's per-step read; the full snapshot only where a tick, a stream or a
+        # command asks for it (StepView)
+        state = world.view()
         self.state = state
         t = float(state.t)
         self.drone.observe(state)
@@ -193,7 +196,7 @@ class Simulator:
     def _record_tick(self) -> None:
         if self.truth is not None:
             c = self.drone.commander
-            self.truth.add(self.state, int(c.mode.main), c.armed)
+            self.truth.add(self.state.full(), int(c.mode.main), c.armed)
 
     # -- clocks -------------------------------------------------------------------------
     def run(

@@ -9,7 +9,7 @@ import numpy as np
 
 from tetherkite.sim.loadcell import LoadCellSample
 
-__all__ = ["LoadCellSample", "WinchState", "WorldState"]
+__all__ = ["LoadCellSample", "StepView", "WinchState", "WorldState"]
 
 #: ``WinchState.break_end``: where the tether parted
 BREAK_NONE, BREAK_ROVER_END, BREAK_DRONE_END = 0, 1, 2
@@ -58,3 +58,53 @@ class WorldState:
     drone_contact_ground: bool
     #: the winch and the tether's integrity; None without a winch and a breaking_load
     winch: WinchState | None = None
+
+    @property
+    def vehicles(self) -> tuple:
+        """(rover pos, quat, vel, omega, drone pos, quat, vel, omega) as float sequences: what
+        ``StepView.vehicles`` holds, for code that reads either."""
+        return (
+            self.rover_pos.tolist(), self.rover_quat.tolist(), self.rover_vel.tolist(),
+            self.rover_omega.tolist(), self.drone_pos.tolist(), self.drone_quat.tolist(),
+            self.drone_vel.tolist(), self.drone_omega.tolist(),
+        )  # fmt: skip
+
+
+_FIELDS = frozenset(WorldState.__dataclass_fields__)
+
+
+class StepView:
+    """The world after one physics step, as the firmware reads it at every step (240 Hz): the
+    vehicles' poses and velocities as pybullet's float tuples (``vehicles``, ordered as
+    ``WorldState.vehicles``), ``t``, the step's ``loadcell`` sample, ``winch`` and
+    ``drone_contact_ground``, all taken at the step. Any other ``WorldState`` field is read from
+    ``full()``: the WorldState ``World.state()`` gives for that step (the same object), built
+    the first time it is asked for, from what the step left (so still exact after later steps).
+    Building it costs more than the step's Python around pybullet; the firmware needs it at the
+    control ticks and at the telemetry streams' rates, not at every step.
+    """
+
+    __slots__ = ("t", "vehicles", "loadcell", "winch", "drone_contact_ground", "_parts", "_full")
+
+    def __init__(self, t, vehicles, loadcell, winch, drone_contact_ground, parts, build):
+        self.t = t
+        self.vehicles = vehicles
+        self.loadcell = loadcell
+        self.winch = winch
+        self.drone_contact_ground = drone_contact_ground
+        self._parts = (parts, build)
+        self._full: WorldState | None = None
+
+    def full(self) -> WorldState:
+        """The step's WorldState (built once)."""
+        full = self._full
+        if full is None:
+            parts, build = self._parts
+            full = self._full = build(self, parts)
+        return full
+
+    def __getattr__(self, name: str):
+        # only for names that are not slots: the WorldState fields beyond the step's own
+        if name in _FIELDS:
+            return getattr(self.full(), name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")

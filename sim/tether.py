@@ -215,10 +215,18 @@ class Tether:
         p.changeConstraint(self.pin, maxForce=1e4, physicsClientId=cid)
         self.links = [body]  # bodies of the chain (one multibody)
         self._link_idx = list(range(k))
+        self._drag_links = tuple(range(-1, k))  # pybullet's link index of each link (-1: base)
+        self._half, self._inv_half = 0.5 * seg, 1.0 / (0.5 * seg)
+        self._drag_k = None  # (rho, k): the drag's constant for the last density
         self.drone_attach_local = drone_attach_local
         self.f_element = (0.0, 0.0, 0.0)  # force of the element on the rover (world)
-        self.f_drone = (0.0, 0.0, 0.0)  # force of the tether on the drone (world)
-        self.seg_tension = [0.0] * n
+        # the momentum walk (``f_drone``, ``seg_tension``) runs when first read after a step,
+        # from what that step left in ``_walk`` (None before the first step); ``_walked`` keeps
+        # (those inputs, the result)
+        self._walk: tuple | None = None
+        self._walked: tuple | None = None
+        #: the drag of the last ``apply_drag`` on each link (a new list each step: a pending
+        #: walk keeps the one of its step)
         self.drag = [(0.0, 0.0, 0.0)] * n
         self._contact_depth = LINK_RADIUS + CONTACT_MARGIN
         # the element (``tetherkite.sim.winch`` changes these; as here it is the paper's):
@@ -244,27 +252,27 @@ class Tether:
     def read(self) -> None:
         """One read of every link: centres ``com``, velocities ``vel``, axes ``axis``, joint
         points ``joints`` (N + 1: P_0, the N - 1 joints, the drone-side end)."""
-        cid, body, h = self.cid, self.body, 0.5 * self.seg
-        pos, q = p.getBasePositionAndOrientation(body, physicsClientId=cid)
-        v0 = p.getBaseVelocity(body, physicsClientId=cid)[0]
-        com, vel, axis = [pos], [v0], [z_axis(q)]
-        joints = []
+        cid, body, h = self.cid, self.body, self._half
+        pos, q = _base_pose(body, cid)
+        v0 = _base_velocity(body, cid)[0]
+        x, y, z, w = q  # the base's +z in the world (``z_axis``, inlined: hot path)
+        ax, ay, az = 2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)
+        com, vel, axis = [pos], [v0], [(ax, ay, az)]
+        joints = [(pos[0] - h * ax, pos[1] - h * ay, pos[2] - h * az)]
         if self._link_idx:
-            inv_h = 1.0 / h
-            for ls in p.getLinkStates(
-                body, self._link_idx, computeLinkVelocity=1, computeForwardKinematics=1,
-                physicsClientId=cid,
-            ):  # fmt: skip
+            inv_h = self._inv_half
+            for ls in _link_states(body, self._link_idx, 1, 1, cid):
                 c, j = ls[0], ls[4]
                 com.append(c)
                 joints.append(j)
                 vel.append(ls[6])
                 # a child's frame is at its joint, its centre h further along its axis
                 axis.append(((c[0] - j[0]) * inv_h, (c[1] - j[1]) * inv_h, (c[2] - j[2]) * inv_h))
-        (x0, y0, z0), (ax, ay, az) = com[0], axis[0]
-        (xn, yn, zn), (bx, by, bz) = com[-1], axis[-1]
-        self.joints = [(x0 - h * ax, y0 - h * ay, z0 - h * az), *joints]
-        self.joints.append((xn + h * bx, yn + h * by, zn + h * bz))
+            (xn, yn, zn), (bx, by, bz) = com[-1], axis[-1]
+            joints.append((xn + h * bx, yn + h * by, zn + h * bz))
+        else:
+            joints.append((pos[0] + h * ax, pos[1] + h * ay, pos[2] + h * az))
+        self.joints = joints
         self.com, self.vel, self.axis = com, vel, axis
 
     def points(self) -> np.ndarray:
@@ -308,10 +316,8 @@ class Tether:
         f = (s * dx, s * dy, s * dz)
         self.f_element = f
         cid = self.cid
-        p.applyExternalForce(
-            self.body, -1, (-f[0], -f[1], -f[2]), p0, p.WORLD_FRAME, physicsClientId=cid
-        )
-        p.applyExternalForce(rover_id, -1, f, anchor, p.WORLD_FRAME, physicsClientId=cid)
+        _apply_force(self.body, -1, (-f[0], -f[1], -f[2]), p0, _WORLD_FRAME, cid)
+        _apply_force(rover_id, -1, f, anchor, _WORLD_FRAME, cid)
 
     def apply_drag(self, rho: float, air_velocity) -> None:
         """Cross-flow drag 0.5 rho C_d (diameter seg) |v_n| v_n on each link, at its centre, in
@@ -319,22 +325,32 @@ class Tether:
         if self.p.drag_coefficient <= 0:
             return
         cid, body = self.cid, self.body
-        k = 0.5 * rho * self.p.drag_coefficient * self.p.diameter * self.seg
+        kc = self._drag_k
+        if kc is None or kc[0] != rho:
+            kc = self._drag_k = (
+                rho,
+                0.5 * rho * self.p.drag_coefficient * self.p.diameter * self.seg,
+            )
+        k = kc[1]
         ax_, ay_, az_ = (0.0, 0.0, 0.0) if air_velocity is None else tuple(air_velocity)
-        drag = self.drag
-        for i, (v, (ux, uy, uz), pos) in enumerate(zip(self.vel, self.axis, self.com, strict=True)):
+        sqrt, apply, frame = math.sqrt, _apply_force, _WORLD_FRAME
+        self.drag = drag = []
+        add = drag.append
+        for v, (ux, uy, uz), pos, link in zip(
+            self.vel, self.axis, self.com, self._drag_links, strict=True
+        ):
             rx, ry, rz = ax_ - v[0], ay_ - v[1], az_ - v[2]
             along = rx * ux + ry * uy + rz * uz
             nx, ny, nz = rx - along * ux, ry - along * uy, rz - along * uz
-            s = k * math.sqrt(nx * nx + ny * ny + nz * nz)
+            s = k * sqrt(nx * nx + ny * ny + nz * nz)
             f = (s * nx, s * ny, s * nz)
-            drag[i] = f
-            p.applyExternalForce(body, i - 1, f, pos, p.WORLD_FRAME, physicsClientId=cid)
+            add(f)
+            apply(body, link, f, pos, frame, cid)
 
     def _contact_forces(self) -> dict[int, tuple[float, float, float]]:
         """Ground contact force on each touching link (index 0..N-1), if any part is low."""
-        if min(j[2] for j in self.joints) > self._contact_depth:
-            return {}
+        if min([j[2] for j in self.joints]) > self._contact_depth:
+            return _NO_CONTACT
         contact: dict[int, tuple[float, float, float]] = {}
         for cp in p.getContactPoints(
             bodyA=self.ground_id, bodyB=self.body, physicsClientId=self.cid
@@ -351,17 +367,42 @@ class Tether:
         return contact
 
     def after_step(self) -> None:
-        """Read the chain; walk the momentum balance from the rover end: segment tensions, the
-        force on the drone."""
+        """Read the chain and its ground contacts; the momentum walk from the rover end
+        (``seg_tension``, ``f_drone``) waits until one of them is read."""
         v_prev = self.vel
         self.read()
+        # the contacts now (pybullet's are the last step's); the rest is this step's values
+        self._walk = (
+            self.vel,
+            v_prev,
+            self.axis,
+            self.drag,
+            self.f_element,
+            self._contact_forces(),
+        )
+
+    def walk(self, inputs: tuple | None) -> tuple[tuple[float, float, float], list[float]]:
+        """(f_drone, seg_tension) of the step whose ``after_step`` left ``inputs`` (``_walk``
+        then; it may have been replaced since: the walk is a function of them alone)."""
+        if inputs is None:
+            return (0.0, 0.0, 0.0), [0.0] * self.n  # before the first step
+        done = self._walked
+        if done is not None and done[0] is inputs:
+            return done[1], done[2]
+        f_drone, seg_t = self._run_walk(inputs)
+        self._walked = (inputs, f_drone, seg_t)
+        return f_drone, seg_t
+
+    def _run_walk(self, inputs: tuple) -> tuple[tuple[float, float, float], list[float]]:
+        """The momentum balance of each link over a step, walked from the rover end: the force
+        on the drone, the segment tensions."""
+        v_now, v_prev, axes, drags, f_el, contact = inputs
         m, inv_dt = self.m, 1.0 / self.dt
-        contact = self._contact_forces()
-        fpx, fpy, fpz = self.f_element  # minus the force on link 0 from the element
+        fpx, fpy, fpz = f_el  # minus the force on link 0 from the element
         fpx, fpy, fpz = -fpx, -fpy, -fpz
         gz = -self.g * m
-        seg_t = self.seg_tension
-        rows = zip(self.vel, v_prev, self.axis, self.drag, strict=True)
+        seg_t = [0.0] * self.n
+        rows = zip(v_now, v_prev, axes, drags, strict=True)
         for i, (v, vp, (ax, ay, az), dr) in enumerate(rows):
             fx = m * (v[0] - vp[0]) * inv_dt - fpx - dr[0]
             fy = m * (v[1] - vp[1]) * inv_dt - fpy - dr[1]
@@ -371,4 +412,22 @@ class Tether:
                 fx, fy, fz = fx - c[0], fy - c[1], fz - c[2]
             seg_t[i] = 0.5 * ((fx - fpx) * ax + (fy - fpy) * ay + (fz - fpz) * az)
             fpx, fpy, fpz = -fx, -fy, -fz
-        self.f_drone = (fpx, fpy, fpz)  # = -(force on the last link from the drone)
+        return (fpx, fpy, fpz), seg_t  # f_drone = -(force on the last link from the drone)
+
+    @property
+    def f_drone(self) -> tuple[float, float, float]:
+        """Force of the tether on the drone [N, world] over the last step."""
+        return self.walk(self._walk)[0]
+
+    @property
+    def seg_tension(self) -> list[float]:
+        """Tension [N] of each link over the last step (positive pulling), rover end first."""
+        return self.walk(self._walk)[1]
+
+
+_NO_CONTACT: dict = {}
+_base_pose = p.getBasePositionAndOrientation
+_base_velocity = p.getBaseVelocity
+_link_states = p.getLinkStates
+_apply_force = p.applyExternalForce
+_WORLD_FRAME = p.WORLD_FRAME

@@ -27,6 +27,7 @@ motor targets only when they change; the ground contact queries run only when so
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -37,13 +38,21 @@ import pybullet as p
 from tetherkite.common.urdf import DRONE_URDF, ROVER_URDF, urdf_mass
 from tetherkite.sim.loadcell import LoadCell, LoadCellSample
 from tetherkite.sim.params import WorldParams, parse_world_params
-from tetherkite.sim.state import WorldState
+from tetherkite.sim.state import StepView, WorldState
 from tetherkite.sim.tether import CONTACT_MARGIN, GROUP_CHAIN, GROUP_WORLD, Tether
 from tetherkite.sim.vehicles import asset_path, rover_properties
 from tetherkite.sim.winch import Winch
 from tetherkite.sim.wind import WindField, drag_force
 
 LEFT_WHEEL, RIGHT_WHEEL = 0, 1  # joint indices in rover.urdf
+# the pybullet calls of every step, bound once (positional arguments: no keyword parsing)
+_apply_force = p.applyExternalForce
+_base_pose = p.getBasePositionAndOrientation
+_base_velocity = p.getBaseVelocity
+_step_simulation = p.stepSimulation
+_LINK_FRAME, _WORLD_FRAME = p.LINK_FRAME, p.WORLD_FRAME
+_chain = itertools.chain.from_iterable
+_new = object.__new__
 
 
 def rotor_positions(arm: float) -> np.ndarray:
@@ -219,7 +228,7 @@ class World:
         self._arm = float(dc["arm_length"])
         self.wind_force = (0.0, 0.0, 0.0)
         self._sample: LoadCellSample | None = None
-        self._state: WorldState | None = None
+        self._view: StepView | None = None
         self._vehicles: tuple | None = None
 
     # -- commands -------------------------------------------------------------------------
@@ -241,10 +250,19 @@ class World:
             raise ValueError(
                 f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}"
             ) from None
-        if len(w) != 4 or not all(map(math.isfinite, w)):
+        if len(w) != 4:
+            raise ValueError(f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}")
+        w0, w1, w2, w3 = w
+        isfinite = math.isfinite
+        if not (isfinite(w0) and isfinite(w1) and isfinite(w2) and isfinite(w3)):
             raise ValueError(f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}")
         top = self.max_rotor_speed
-        self.rotor_cmd = tuple(0.0 if v < 0.0 else top if v > top else v for v in w)
+        self.rotor_cmd = (
+            0.0 if w0 < 0.0 else top if w0 > top else w0,
+            0.0 if w1 < 0.0 else top if w1 > top else w1,
+            0.0 if w2 < 0.0 else top if w2 > top else w2,
+            0.0 if w3 < 0.0 else top if w3 > top else w3,
+        )
 
     def set_wheel_speeds(self, left: float, right: float) -> None:
         """Wheel joint speed targets [rad/s] (positive drives forward); releases the brake."""
@@ -325,28 +343,22 @@ class World:
         if total > 0.0:
             # roll L (f2 - f4), pitch L (f3 - f1) in the paper's numbering (rotors 1..4)
             x, y = -arm * (f2 - f0) / total, arm * (f1 - f3) / total
-            p.applyExternalForce(
-                drone, -1, (0.0, 0.0, total), (x, y, 0.0), p.LINK_FRAME, physicsClientId=cid
-            )
+            _apply_force(drone, -1, (0.0, 0.0, total), (x, y, 0.0), _LINK_FRAME, cid)
         yaw = self.k_m * (w0 * w0 - w1 * w1 + w2 * w2 - w3 * w3)
         if yaw != 0.0:
             half = 0.5 * yaw / arm  # two forces yaw / (2 L) at +-L: moment yaw about +Z_B
-            p.applyExternalForce(
-                drone, -1, (0.0, half, 0.0), (arm, 0.0, 0.0), p.LINK_FRAME, physicsClientId=cid
-            )
-            p.applyExternalForce(
-                drone, -1, (0.0, -half, 0.0), (-arm, 0.0, 0.0), p.LINK_FRAME, physicsClientId=cid
-            )
+            _apply_force(drone, -1, (0.0, half, 0.0), (arm, 0.0, 0.0), _LINK_FRAME, cid)
+            _apply_force(drone, -1, (0.0, -half, 0.0), (-arm, 0.0, 0.0), _LINK_FRAME, cid)
 
     def _read_vehicles(self) -> tuple:
         """(rover pos, quat, vel, omega, drone pos, quat, vel, omega), read now and kept until
         the next step or ``resync()``."""
         cid, r, d = self.cid, self.rover_id, self.drone_id
         self._vehicles = (
-            *p.getBasePositionAndOrientation(r, physicsClientId=cid),
-            *p.getBaseVelocity(r, physicsClientId=cid),
-            *p.getBasePositionAndOrientation(d, physicsClientId=cid),
-            *p.getBaseVelocity(d, physicsClientId=cid),
+            *_base_pose(r, cid),
+            *_base_velocity(r, cid),
+            *_base_pose(d, cid),
+            *_base_velocity(d, cid),
         )
         return self._vehicles
 
@@ -354,18 +366,18 @@ class World:
         """Forget the vehicles' state read after the last step. Call it after moving a body
         with pybullet directly (a test rig's reset), before the next ``step()``."""
         self._vehicles = None
-        self._state = None
+        self._view = None
 
     def step(self) -> None:
         """One physics step of dt with the commands last set."""
         cid, prm = self.cid, self.params
-        self._apply_wheels()
+        if (self._brake, self._wheel_targets) != self._wheels_applied:
+            self._apply_wheels()
         self._apply_rotors()
         drone = self.drone_id
         # the vehicles as state() read them after the last step (no body moves in between but
         # through resync()), else read now
         rpos, rq, rv, rw, dpos, dq, dv, dw = self._vehicles or self._read_vehicles()
-        d_end, d_vel = point_on_body(dpos, dq, dv, dw, self._attach_local)
 
         air = None
         if self.wind.sources:
@@ -381,24 +393,24 @@ class World:
                 air = None
             self.wind_force = tuple(force.tolist())
             if np.any(force):
-                p.applyExternalForce(
-                    drone, -1, self.wind_force, dpos, p.WORLD_FRAME, physicsClientId=cid
-                )
+                _apply_force(drone, -1, self.wind_force, dpos, _WORLD_FRAME, cid)
 
-        self.tether.apply_drag(prm.air_density, air)
+        tether = self.tether
+        tether.apply_drag(prm.air_density, air)
         anchor, anchor_vel = point_on_body(rpos, rq, rv, rw, self._anchor_local)
         winch = self.winch
         if winch is not None:
-            winch.advance(self.tether, anchor)
-        self.tether.apply_element(self.rover_id, anchor, anchor_vel, (d_end, d_vel))
-        if winch is not None and self.tether.parted and not winch.broken:
+            winch.advance(tether, anchor)
+        drone_end = point_on_body(dpos, dq, dv, dw, self._attach_local)
+        tether.apply_element(self.rover_id, anchor, anchor_vel, drone_end)
+        if winch is not None and tether.parted and not winch.broken:
             winch.mark_broken(self.t)  # the state at the step's start pulled past the rating
-        p.stepSimulation(physicsClientId=cid)
+        _step_simulation(cid)
         self._vehicles = None
         self.step_count += 1
-        self.tether.after_step()
-        self._sample = self.loadcell.update(self.t, self.tether.f_element)
-        self._state = None
+        tether.after_step()
+        self._sample = self.loadcell.update(self.step_count * self.dt, tether.f_element)
+        self._view = None
 
     def run(self, seconds: float) -> None:
         """Step for the given sim time (rounded to whole steps)."""
@@ -406,47 +418,34 @@ class World:
             self.step()
 
     # -- reading --------------------------------------------------------------------------
+    def view(self) -> StepView:
+        """The world after the last step as the firmware reads it every step (cached until the
+        next one): the vehicles' float tuples now, the full snapshot on demand (``StepView``)."""
+        view = self._view
+        if view is not None:
+            return view
+        vehicles = self._vehicles or self._read_vehicles()
+        contact = False
+        if vehicles[4][2] <= self._drone_reach:
+            contact = bool(
+                p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=self.cid)
+            )
+        tether = self.tether
+        # everything the snapshot is built from, as it is now (the tuples and lists are replaced,
+        # not changed, by the next step)
+        parts = (
+            self._w, tether.f_element, tether, tether._walk, self.wind_force, tether.joints,
+            tether.parted, self._anchor_local,
+        )  # fmt: skip
+        winch = None if self.winch is None else self.winch.state()
+        view = self._view = StepView(
+            self.t, vehicles, self._sample, winch, contact, parts, _world_state
+        )
+        return view
+
     def state(self) -> WorldState:
         """A snapshot after the last step (cached until the next one)."""
-        if self._state is not None:
-            return self._state
-        cid = self.cid
-        rpos, rq, rv, rw, dpos, dq, dv, dw = self._vehicles or self._read_vehicles()
-        tether = self.tether
-        pts = np.array(tether.joints)
-        # the element (rest length 0, or the line paid out beyond the chain): draw it from the
-        # anchor, unless the tether has parted there
-        if not tether.parted:
-            pts[0] = point_on_body(rpos, rq, rv, rw, self._anchor_local)[0]
-        contact = False
-        if dpos[2] <= self._drone_reach:
-            contact = bool(p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=cid))
-        # one array for the small vectors, the fields are views of it: one numpy call, not 13
-        flat = np.array(
-            (*rpos, *rq, *rv, *rw, *dpos, *dq, *dv, *dw, *self._w, *tether.f_element,
-             *tether.f_drone, *self.wind_force, *tether.seg_tension), dtype=float,
-        )  # fmt: skip
-        self._state = WorldState(
-            t=self.t,
-            rover_pos=flat[0:3],
-            rover_quat=flat[3:7],
-            rover_vel=flat[7:10],
-            rover_omega=flat[10:13],
-            drone_pos=flat[13:16],
-            drone_quat=flat[16:20],
-            drone_vel=flat[20:23],
-            drone_omega=flat[23:26],
-            rotor_speeds=flat[26:30],
-            tension_rover=flat[30:33],
-            tension_drone=flat[33:36],
-            tether_points=pts,
-            tether_segment_tension=flat[39:],
-            wind_force=flat[36:39],
-            loadcell=self._sample,
-            drone_contact_ground=contact,
-            winch=None if self.winch is None else self.winch.state(),
-        )
-        return self._state
+        return self.view().full()
 
     def hover_speed(self) -> float:
         """Rotor speed [rad/s] whose four thrusts carry the drone's weight alone."""
@@ -468,3 +467,45 @@ class World:
             self.close()
         except Exception:
             pass
+
+
+def _world_state(view: StepView, parts: tuple) -> WorldState:
+    """The WorldState of the step ``view`` was taken at, from its ``parts``."""
+    rotors, f_element, tether, walk, wind_force, joints, parted, anchor_local = parts
+    rpos, rq, rv, rw, dpos, dq, dv, dw = view.vehicles
+    f_drone, seg_tension = tether.walk(walk)
+    # the element (rest length 0, or the line paid out beyond the chain): draw it from the
+    # anchor, unless the tether has parted there
+    first = joints[0] if parted else point_on_body(rpos, rq, rv, rw, anchor_local)[0]
+    # one array for the small vectors and the points, the fields are views of it: one numpy
+    # call, not 14
+    n = len(seg_tension)
+    end = 39 + n
+    flat = np.array(
+        (*rpos, *rq, *rv, *rw, *dpos, *dq, *dv, *dw, *rotors, *f_element, *f_drone,
+         *wind_force, *seg_tension, *first, *_chain(joints[1:])), dtype=float,
+    )  # fmt: skip
+    # the frozen dataclass's own __init__ sets its 18 fields one object.__setattr__ at a time
+    # (2 us); the same fields go in at once
+    state = _new(WorldState)
+    state.__dict__.update(
+        t=view.t,
+        rover_pos=flat[0:3],
+        rover_quat=flat[3:7],
+        rover_vel=flat[7:10],
+        rover_omega=flat[10:13],
+        drone_pos=flat[13:16],
+        drone_quat=flat[16:20],
+        drone_vel=flat[20:23],
+        drone_omega=flat[23:26],
+        rotor_speeds=flat[26:30],
+        tension_rover=flat[30:33],
+        tension_drone=flat[33:36],
+        tether_points=flat[end:].reshape(n + 1, 3),
+        tether_segment_tension=flat[39:end],
+        wind_force=flat[36:39],
+        loadcell=view.loadcell,
+        drone_contact_ground=view.drone_contact_ground,
+        winch=view.winch,
+    )
+    return state
