@@ -37,11 +37,21 @@ P_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 Q_FRD_FLU = np.diag([1.0, -1.0, -1.0])
 
 
-def _vec3(v, name: str) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: expected 3 finite numbers, got {v!r}")
-    return a
+def vec3_floats(v, name: str) -> tuple[float, float, float]:
+    """A 3-vector's components as plain floats, checked finite (ValueError naming ``name``).
+
+    A float64 array of shape (3,), the common case, is checked with math.isfinite on its three
+    floats: a numpy reduction costs several times more on three numbers."""
+    if type(v) is np.ndarray and v.shape == (3,) and v.dtype == np.float64:
+        x, y, z = v.tolist()
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
+            return x, y, z
+    else:
+        a = np.asarray(v, dtype=float)
+        if a.shape == (3,) and np.all(np.isfinite(a)):
+            x, y, z = a.tolist()
+            return x, y, z
+    raise ValueError(f"{name}: expected 3 finite numbers, got {v!r}")
 
 
 # -- vectors ----------------------------------------------------------------------------------
@@ -49,12 +59,18 @@ def _vec3(v, name: str) -> np.ndarray:
 
 def enu_to_ned(v) -> np.ndarray:
     """Position, velocity or force vector W (east, north, up) -> LOCAL_NED (north, east, down)."""
-    return P_ENU_NED @ _vec3(v, "enu vector")
+    return np.array(swap_enu_ned(*vec3_floats(v, "enu vector")))
 
 
 def ned_to_enu(v) -> np.ndarray:
     """LOCAL_NED vector (north, east, down) -> W (east, north, up)."""
-    return P_ENU_NED @ _vec3(v, "ned vector")
+    return np.array(swap_enu_ned(*vec3_floats(v, "ned vector")))
+
+
+def swap_enu_ned(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """``P_ENU_NED @ (x, y, z)`` for finite floats, the same bits: the swap, with a zero
+    component always +0.0 as the matrix product's sums of signed zeros give it."""
+    return y + 0.0, x + 0.0, 0.0 - z
 
 
 def enu_to_ned_floats(v) -> tuple[float, float, float]:
@@ -65,16 +81,21 @@ def enu_to_ned_floats(v) -> tuple[float, float, float]:
 
 def to_heading(v_world, psi: float) -> np.ndarray:
     """A W vector expressed in the heading frame H (x_H = nose, y_H = left, z_H = up)."""
-    v = _vec3(v_world, "world vector")
+    return np.array(to_heading_floats(v_world, psi))
+
+
+def to_heading_floats(v_world, psi: float) -> tuple[float, float, float]:
+    """:func:`to_heading` as three plain floats (the same operations, the same bits)."""
+    x, y, z = vec3_floats(v_world, "world vector")
     c, s = math.cos(psi), math.sin(psi)
-    return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])
+    return c * x + s * y, -s * x + c * y, z
 
 
 def from_heading(v_heading, psi: float) -> np.ndarray:
     """A heading-frame vector expressed in W."""
-    v = _vec3(v_heading, "heading vector")
+    x, y, z = vec3_floats(v_heading, "heading vector")
     c, s = math.cos(psi), math.sin(psi)
-    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+    return np.array([c * x - s * y, s * x + c * y, z])
 
 
 # -- angles -----------------------------------------------------------------------------------
@@ -118,16 +139,19 @@ def paper_rotation(phi: float, theta: float, psi: float) -> np.ndarray:
     Its third column at phi = psi = 0 is (sin theta, 0, cos theta): a positive pitch tilts the
     thrust towards +X_B.
     """
+    return np.array(paper_rotation_rows(phi, theta, psi)).reshape(3, 3)
+
+
+def paper_rotation_rows(phi: float, theta: float, psi: float) -> tuple[float, ...]:
+    """:func:`paper_rotation` as 9 floats, row-major (the same expressions)."""
     cph, sph = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     cps, sps = math.cos(psi), math.sin(psi)
-    return np.array(
-        [
-            [cps * cth - sph * sps * sth, -cph * sps, cps * sth + sph * sps * cth],
-            [cth * sps + cps * sph * sth, cph * cps, sps * sth - cps * cth * sph],
-            [-cph * sth, sph, cph * cth],
-        ]
-    )
+    return (
+        cps * cth - sph * sps * sth, -cph * sps, cps * sth + sph * sps * cth,
+        cth * sps + cps * sph * sth, cph * cps, sps * sth - cps * cth * sph,
+        -cph * sth, sph, cph * cth,
+    )  # fmt: skip
 
 
 def quat_xyzw_rows(q) -> tuple[float, ...]:
@@ -231,7 +255,10 @@ def attitude_target_quaternion(phi: float, theta: float, psi: float) -> np.ndarr
     for name, v in (("phi", phi), ("theta", theta), ("psi", psi)):
         if not math.isfinite(v):
             raise ValueError(f"{name}: expected a finite angle in rad, got {v!r}")
-    return matrix_to_quat_wxyz(P_ENU_NED @ paper_rotation(phi, theta, psi) @ Q_FRD_FLU)
+    # P R Q in plain floats: each entry is one of R's, signed, and a zero one +0.0 as the
+    # matrix products' sums (starting from +0.0) give it, so the quaternion has the same bits
+    m = rows_enu_flu_to_ned_frd(paper_rotation_rows(phi, theta, psi))
+    return np.array(rows_to_quat_wxyz([v + 0.0 for v in m]))
 
 
 def paper_euler_of_attitude_quaternion(q_wxyz) -> tuple[float, float, float]:

@@ -40,8 +40,19 @@ from tetherkite.mission.telemetry import LoadCellSample, VehicleState
 
 def world_vector(v_ned: np.ndarray) -> np.ndarray:
     """NED telemetry vector in the paper's frame W; NaN until the vehicle has reported it."""
+    if type(v_ned) is np.ndarray and v_ned.shape == (3,) and v_ned.dtype == np.float64:
+        # the common case in plain floats: math.isfinite on three numbers, not a numpy reduction
+        x, y, z = v_ned.tolist()
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
+            return np.array(frames.swap_enu_ned(x, y, z))
+        return np.full(3, np.nan)
     v = np.asarray(v_ned, dtype=float)
     return frames.ned_to_enu(v) if np.all(np.isfinite(v)) else np.full(3, np.nan)
+
+
+def _finite(v: np.ndarray) -> bool:
+    """All of a world_vector's components are finite (it has them all finite or all NaN)."""
+    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
 
 
 def paper_attitude(st: VehicleState) -> tuple[float, float, float]:
@@ -121,12 +132,14 @@ class ControlStep:
         roll, pitch, yaw = paper_attitude(drone)
         rover_yaw = paper_attitude(rover)[2]
 
-        if path_t is not None and np.all(np.isfinite(rover_pos)):
+        if path_t is not None and _finite(rover_pos):
             point = desired(cfg.path, path_t - cfg.path.start_delay)
             ref_vel = reference_velocity(cfg.path, point, rover_pos)
         else:
             point, ref_vel = None, np.zeros(2)
-        ref_acc = (ref_vel - self._last_ref_vel) / dt
+        # (ref_vel - last) / dt per component, in plain floats: the same operations
+        (rx, ry), (lx, ly) = ref_vel.tolist(), self._last_ref_vel.tolist()
+        ref_acc = ((rx - lx) / dt, (ry - ly) / dt)
         self._last_ref_vel = ref_vel
 
         inputs = ControlInputs(
@@ -138,7 +151,7 @@ class ControlStep:
             drone_yaw=yaw,
             rover_pos=rover_pos,
             rover_vel=rover_vel,
-            rover_ref_vel=np.array([ref_vel[0], ref_vel[1], 0.0]),
+            rover_ref_vel=np.array([rx, ry, 0.0]),
             rover_ref_acc=np.array([ref_acc[0], ref_acc[1], 0.0]),
             drone_attitude=np.array([roll, pitch, yaw]) if math.isfinite(yaw) else None,
         )
@@ -150,8 +163,8 @@ class ControlStep:
             started
             and self.estimator.ready
             and math.isfinite(max_thrust)
-            and np.all(np.isfinite(drone_pos))
-            and np.all(np.isfinite(drone_vel))
+            and _finite(drone_pos)
+            and _finite(drone_vel)
             and math.isfinite(yaw)
             and fresh
             and not parted

@@ -28,15 +28,22 @@ The collective thrust is the force of Eq. 7 with the drone's mass (the client no
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from tetherkite.common.frames import from_heading, paper_rotation, to_heading, wrap_pi
+from tetherkite.common.frames import (
+    from_heading,
+    paper_rotation,
+    to_heading,
+    to_heading_floats,
+    wrap_pi,
+)
 from tetherkite.mission import adaptive
 from tetherkite.mission.control_config import ControllerConfig
-from tetherkite.mission.explain import explain
+from tetherkite.mission.explain import TickExplanation
 from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
 from tetherkite.mission.fuzzy_rules import axis_tables
 
@@ -70,7 +77,8 @@ class AttitudeCommand:
     in1_yaw: float
     in2_yaw: float
     wind_estimate: np.ndarray | None  # physical wind force on the drone, W, N
-    explanation: dict | None  # {"pitch": EXPL, "yaw": EXPL} per docs/interfaces.md
+    # {"pitch": EXPL, "yaw": EXPL} per docs/interfaces.md (a TickExplanation: built when read)
+    explanation: Mapping[str, dict] | None
     theta_eq: float = 0.0  # the equilibrium pitch used this tick (Eq. 6)
 
 
@@ -120,11 +128,20 @@ def tether_equilibrium(
     )
 
 
+_CHECKED_VECTORS = ("force", "force_rate", "drone_vel", "rover_ref_vel", "rover_ref_acc")
+
+
 def _check_inputs(inp: ControlInputs, dt: float) -> None:
     if not (dt > 0.0 and math.isfinite(dt)):
         raise ValueError(f"dt: expected a positive number of seconds, got {dt}")
-    for name in ("force", "force_rate", "drone_vel", "rover_ref_vel", "rover_ref_acc"):
-        v = np.asarray(getattr(inp, name), dtype=float)
+    for name in _CHECKED_VECTORS:
+        v = getattr(inp, name)
+        if type(v) is np.ndarray and v.shape == (3,) and v.dtype == np.float64:
+            # the common case without a numpy reduction (several times the cost on 3 numbers)
+            x, y, z = v.tolist()
+            if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
+                continue
+        v = np.asarray(v, dtype=float)
         if v.shape != (3,) or not np.all(np.isfinite(v)):
             raise ValueError(f"{name}: expected 3 finite numbers (W frame), got {v!r}")
     if not math.isfinite(inp.drone_yaw):
@@ -211,6 +228,7 @@ class FuzzyController(_Base):
         self.pitch_fz = CompiledFuzzy(axis_tables("pitch", cfg.pitch))
         self.yaw_fz = CompiledFuzzy(axis_tables("yaw", cfg.yaw))
         self.wind = _make_wind_estimator(cfg, drone_mass, "momentum") if wind else None
+        self._T_eq_hx = float(self.T_eq_h[0])
 
     def _wind_update(self, inp: ControlInputs, dt: float) -> np.ndarray:
         if isinstance(self.wind, adaptive.MomentumWindObserver):
@@ -222,26 +240,26 @@ class FuzzyController(_Base):
     def step(self, inp: ControlInputs, dt: float) -> AttitudeCommand:
         _check_inputs(inp, dt)
         psi = float(inp.drone_yaw)
-        f_h = to_heading(inp.force, psi)
-        df_h = to_heading(inp.force_rate, psi)
+        # plain floats: the same operations as on the arrays, without numpy's per-call cost
+        f_h = to_heading_floats(inp.force, psi)
+        df_h = to_heading_floats(inp.force_rate, psi)
         wind_w = self._wind_update(inp, dt) if self.wind is not None else None
         theta_eq, roll, thrust = self.theta_eq, 0.0, self.F_eq
         if wind_w is not None:
             theta_eq, roll, thrust = self.wind_equilibrium(to_heading(wind_w, psi))
-        in1p, in2p = f_h[0] - self.T_eq_h[0], df_h[0]
+        in1p, in2p = f_h[0] - self._T_eq_hx, df_h[0]
         in1y, in2y = -f_h[1], -df_h[1]
+        theta_f = self.pitch_fz.evaluate(in1p, in2p)
+        psi_f = self.yaw_fz.evaluate(in1y, in2y)
         expl = None
         if self.cfg.explain:
-            rp = self.pitch_fz.evaluate_full(in1p, in2p)
-            ry = self.yaw_fz.evaluate_full(in1y, in2y)
-            theta_f, psi_f = rp.output, ry.output
-            expl = {
-                "pitch": explain(self.pitch_fz, rp, (in1p, in2p)),
-                "yaw": explain(self.yaw_fz, ry, (in1y, in2y)),
-            }
-        else:
-            theta_f = self.pitch_fz.evaluate(in1p, in2p)
-            psi_f = self.yaw_fz.evaluate(in1y, in2y)
+            # computed when read (the run log: after the tick), from the same numbers
+            expl = TickExplanation(
+                {
+                    "pitch": (self.pitch_fz, (in1p, in2p), theta_f),
+                    "yaw": (self.yaw_fz, (in1y, in2y), psi_f),
+                }
+            )
         yaw, yaw_rate = self._yaw(psi, psi_f)
         cmd = AttitudeCommand(
             roll=roll,

@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import json.encoder
+import math
 import sys
 import tomllib
 from bisect import bisect_right
+from collections.abc import Mapping
 from pathlib import Path
 
 from tetherkite.mission.control_config import TERMS, ControllerConfig
@@ -73,7 +76,7 @@ WORDS: dict[str, dict[str, dict[str, str]]] = {
 
 
 def _dominant(mu: list[float], terms: list[str]) -> tuple[str, float]:
-    k = max(range(len(mu)), key=mu.__getitem__)
+    k = mu.index(max(mu))  # the first of the largest, as max(range(n), key=mu.__getitem__)
     return terms[k], mu[k]
 
 
@@ -93,41 +96,192 @@ def sentence(axis: str, t1: str, d1: float, t2: str, d2: float, out_term: str) -
 def explain(compiled: CompiledFuzzy, result: FuzzyResult, raw_inputs=None, top: int = 3) -> dict:
     """The EXPL dict of docs/interfaces.md for one evaluation.
 
-    Runs twice per control tick: plain-float lists instead of numpy on 5- and 25-element arrays
-    (the same IEEE operations, so the same numbers as the array form)."""
-    axis = compiled.name
-    terms1, terms2 = compiled.terms1, compiled.terms2
-    n1, n2 = len(terms1), len(terms2)
-    firing = result.firing.tolist()
-    activation = [[0.0] * n1 for _ in range(n2)]
-    pairs = _rule_pairs(compiled)
-    for (i2, i1), f in zip(pairs, firing, strict=True):
-        activation[i2][i1] = f
-    # stable descending order, as np.argsort(-firing, kind="stable")
-    order = sorted(range(len(firing)), key=lambda r: -firing[r])[:top]
-    top_rules = [
-        {"rule": rule_text(terms1[pairs[r][1]], terms2[pairs[r][0]]), "strength": firing[r]}
-        for r in order
-    ]
-    out_mu = _output_memberships(compiled, float(result.output))
-    out_term, _ = _dominant(out_mu, compiled.out_terms)
-    mu1, mu2 = result.mu1.tolist(), result.mu2.tolist()
-    t1, d1 = _dominant(mu1, terms1)
-    t2, d2 = _dominant(mu2, terms2)
+    Plain-float lists instead of numpy on 5- and 25-element arrays (the same IEEE operations, so
+    the same numbers as the array form)."""
     x = result.inputs if raw_inputs is None else tuple(float(v) for v in raw_inputs)
+    return explain_parts(
+        compiled,
+        x,
+        result.mu1.tolist(),
+        result.mu2.tolist(),
+        result.firing.tolist(),
+        result.cuts.tolist(),
+        float(result.output),
+        top,
+    )
+
+
+def _decision(compiled: CompiledFuzzy, mu1, mu2, firing, output: float, top: int):
+    """(the top rules' indices, the output term, the sentence) of one evaluation."""
+    # stable descending order, as np.argsort(-firing, kind="stable") (reverse keeps stability)
+    order = sorted(range(len(firing)), key=firing.__getitem__, reverse=True)[:top]
+    out_term, _ = _dominant(_output_memberships(compiled, output), compiled.out_terms)
+    t1, d1 = _dominant(mu1, compiled.terms1)
+    t2, d2 = _dominant(mu2, compiled.terms2)
+    return order, out_term, sentence(compiled.name, t1, d1, t2, d2, out_term)
+
+
+def _activation(compiled: CompiledFuzzy, firing: list[float]) -> list[list[float]]:
+    """Table 1's layout: row = input 2 term, column = input 1 term, cell = that rule's firing."""
+    activation = [[0.0] * len(compiled.terms1) for _ in compiled.terms2]
+    for (i2, i1), f in zip(_rule_pairs(compiled), firing, strict=True):
+        activation[i2][i1] = f
+    return activation
+
+
+def explain_parts(
+    compiled: CompiledFuzzy, x, mu1, mu2, firing, cuts, output: float, top: int = 3
+) -> dict:
+    """The EXPL dict from an evaluation's plain-float parts (``CompiledFuzzy.parts``): raw
+    inputs ``x``, memberships, rule firings, output-term cuts and the crisp output."""
+    terms1, terms2 = compiled.terms1, compiled.terms2
+    pairs = _rule_pairs(compiled)
+    order, out_term, text = _decision(compiled, mu1, mu2, firing, output, top)
     return {
         "inputs": [float(x[0]), float(x[1])],
         "memberships": {
             "input1": dict(zip(terms1, mu1, strict=True)),
             "input2": dict(zip(terms2, mu2, strict=True)),
         },
-        "activation": activation,
-        "top_rules": top_rules,
-        "output_sets": dict(zip(compiled.out_terms, result.cuts.tolist(), strict=True)),
+        "activation": _activation(compiled, firing),
+        "top_rules": [
+            {"rule": rule_text(terms1[pairs[r][1]], terms2[pairs[r][0]]), "strength": firing[r]}
+            for r in order
+        ],
+        "output_sets": dict(zip(compiled.out_terms, cuts, strict=True)),
         "output_term": out_term,
-        "output": float(result.output),
-        "sentence": sentence(axis, t1, d1, t2, d2, out_term),
+        "output": output,
+        "sentence": text,
     }
+
+
+def explain_json(
+    compiled: CompiledFuzzy, x, mu1, mu2, firing, cuts, output: float, top: int = 3
+) -> str | None:
+    """``explain_parts(...)`` as the compact JSON text the run log writes (separators "," and
+    ":", ASCII), the same bytes as ``json`` encoding the dict, or None where that would not hold
+    (a non-finite number, which the log writes as null; repeated term names).
+
+    Built from a template per system: of its ~50 numbers only ~13 differ (each activation is a
+    membership), so each distinct float is formatted once."""
+    tpl = _json_template(compiled, top)
+    if tpl is None:
+        return None
+    template, rule_json, cell_rule = tpl
+    order, out_term, text = _decision(compiled, mu1, mu2, firing, output, top)
+    # the activation grid row by row: each cell its rule's firing, 0.0 where no rule is
+    cells = list(map([*firing, 0.0].__getitem__, cell_rule))
+    vals = [float(x[0]), float(x[1]), *mu1, *mu2, *cells]
+    vals += map(firing.__getitem__, order)
+    vals += cuts
+    vals.append(output)
+    uniq = set(vals)
+    if not math.isfinite(sum(uniq)):
+        return None  # NaN or inf (or an overflowing sum): the caller encodes the dict
+    memo = dict(zip(uniq, map(repr, uniq), strict=True))
+    strs = list(map(memo.__getitem__, vals))
+    if 0.0 in memo:  # 0.0 and -0.0 are one key: each zero keeps its own sign
+        strs = [repr(v) if v == 0.0 else t for v, t in zip(vals, strs, strict=True)]
+    n_head = 2 + len(mu1) + len(mu2) + len(cells)
+    args = strs[:n_head]
+    for r, s in zip(order, strs[n_head : n_head + len(order)], strict=True):
+        args += (rule_json[r], s)
+    args += strs[n_head + len(order) :]
+    args.insert(len(args) - 1, _ENC(out_term))
+    args.append(_ENC(text))
+    return template % tuple(args)
+
+
+# json's own string encoder (its C one, ensure_ascii as json.dumps): the same bytes
+_ENC = json.encoder.encode_basestring_ascii
+
+
+def _json_template(compiled: CompiledFuzzy, top: int):
+    """(%-template of the EXPL JSON with a slot per number and string, each rule's JSON text,
+    each activation cell's rule),
+    cached on the compiled system; None if a dict of the EXPL would merge repeated term names."""
+    cache = compiled.__dict__.setdefault("_explain_json", {})
+    if top in cache:
+        return cache[top]
+    terms1, terms2, out_terms = compiled.terms1, compiled.terms2, compiled.out_terms
+    pairs = _rule_pairs(compiled)
+    if any(len(set(t)) != len(t) for t in (terms1, terms2, out_terms)):
+        cache[top] = None
+        return None
+
+    def key(t: str) -> str:
+        return _ENC(t).replace("%", "%%") + ":%s"
+
+    n_top = len(range(len(pairs))[:top])  # as many as explain's [:top] keeps
+    row = "[" + ",".join(["%s"] * len(terms1)) + "]"
+    template = "".join(
+        [
+            '{"inputs":[%s,%s],"memberships":{"input1":{',
+            ",".join(map(key, terms1)),
+            '},"input2":{',
+            ",".join(map(key, terms2)),
+            '}},"activation":[',
+            ",".join([row] * len(terms2)),
+            '],"top_rules":[',
+            ",".join(['{"rule":%s,"strength":%s}'] * n_top),
+            '],"output_sets":{',
+            ",".join(map(key, out_terms)),
+            '},"output_term":%s,"output":%s,"sentence":%s}',
+        ]
+    )
+    rule_json = [_ENC(rule_text(terms1[i1], terms2[i2])) for i2, i1 in pairs]
+    # per grid cell (row-major) the rule whose firing it shows, as _activation fills it (the
+    # last rule of a cell wins); len(pairs) stands for no rule (0.0)
+    cell_rule = [len(pairs)] * (len(terms1) * len(terms2))
+    for r, (i2, i1) in enumerate(pairs):
+        cell_rule[i2 * len(terms1) + i1] = r
+    cache[top] = (template, rule_json, cell_rule)
+    return cache[top]
+
+
+class TickExplanation(Mapping):
+    """{"pitch": EXPL, "yaw": EXPL} of one control tick, computed when first read.
+
+    The controller keeps what each axis's explanation follows from (the compiled system, its raw
+    inputs and crisp output): the explanation costs nothing inside the tick, and the run log
+    writes its JSON text after the tick (:meth:`json_lines`) from the same numbers the dict has
+    (``CompiledFuzzy.parts``: those of ``evaluate_full``)."""
+
+    __slots__ = ("_axes", "_dict", "top")
+
+    def __init__(self, axes: dict[str, tuple[CompiledFuzzy, tuple[float, float], float]], top=3):
+        self._axes = axes
+        self._dict: dict | None = None
+        self.top = top
+
+    def _parts(self, name: str):
+        compiled, (x1, x2), output = self._axes[name]
+        _, _, mu1, mu2, firing, cuts = compiled.parts(x1, x2)
+        return compiled, (x1, x2), mu1, mu2, firing, cuts, output
+
+    def _built(self) -> dict:
+        if self._dict is None:
+            self._dict = {name: explain_parts(*self._parts(name), self.top) for name in self._axes}
+        return self._dict
+
+    def __getitem__(self, name: str) -> dict:
+        return self._built()[name]
+
+    def __iter__(self):
+        return iter(self._axes)
+
+    def __len__(self) -> int:
+        return len(self._axes)
+
+    def __contains__(self, name) -> bool:  # without building the dicts (Mapping's reads one)
+        return name in self._axes
+
+    def __repr__(self) -> str:
+        return f"TickExplanation({self._built()!r})"
+
+    def json_text(self, name: str) -> str | None:
+        """Axis ``name``'s EXPL as the run log's JSON text (:func:`explain_json`), or None."""
+        return explain_json(*self._parts(name), self.top)
 
 
 def _rule_pairs(compiled: CompiledFuzzy) -> list[tuple[int, int]]:

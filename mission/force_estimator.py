@@ -17,6 +17,9 @@ The arithmetic is filterpy 2.0's ``KalmanFilter`` (``predict``; ``update`` with 
 of P; ``Q_continuous_white_noise``): the same numpy calls in the same order, so bit for bit its
 numbers (tests/test_force_estimator_exact.py compares them), without its per-call bookkeeping
 (prior and posterior copies, ``deepcopy`` of z, shape checks): 35 instead of 57 µs a sample.
+Where a product only picks entries (H x, P H', H P H': H selects the forces) it is the slice, and
+the innovation covariance S, diagonal because the axes never couple, is inverted as LAPACK
+inverts a diagonal matrix, by its reciprocals (``numpy.linalg.inv`` stays for any other S).
 filterpy is not imported (it pulls in scipy.stats: a second of every process's start).
 """
 
@@ -90,7 +93,8 @@ class ForceEstimator:
         z = drone_force_from_loadcell(loadcell_force)
         if z.shape != (3,):
             raise ValueError(f"loadcell_force: expected 3 numbers (N, W frame), got {z.shape}")
-        if not (math.isfinite(t) and np.all(np.isfinite(z))):
+        z0, z1, z2 = z.tolist()  # math.isfinite on 3 floats: a numpy reduction costs more
+        if not (math.isfinite(t) and math.isfinite(z0) and math.isfinite(z1) and math.isfinite(z2)):
             self.rejected += 1
             return False
         if self.t_last is None:
@@ -109,9 +113,17 @@ class ForceEstimator:
             x = dot(f, x)
             P = dot(dot(f, P), f.T) + q
         # update, P in the Joseph form: P = (I - K H) P (I - K H)' + K R K'
-        y = z.reshape(3, 1) - dot(_H, x)
-        PHT = dot(P, _HT)
-        K = dot(PHT, np.linalg.inv(dot(_H, PHT) + R))
+        # H only selects the forces: H x, P H' and H (P H') are those rows and columns (exact)
+        y = z.reshape(3, 1) - x[0::2]
+        PHT = P[:, 0::2]
+        S = PHT[0::2] + R
+        s00, s01, s02, s10, s11, s12, s20, s21, s22 = S.ravel().tolist()
+        if s01 == s02 == s10 == s12 == s20 == s21 == 0.0:
+            # S is diagonal (the axes never couple): LAPACK's inverse of a diagonal matrix is
+            # the reciprocals, and each entry of P H' S^-1 is one product (exact in any order)
+            K = PHT * np.array([1.0 / s00, 1.0 / s11, 1.0 / s22])
+        else:
+            K = dot(PHT, np.linalg.inv(S))
         self.x = x + dot(K, y)
         I_KH = _I - dot(K, _H)
         self.P = dot(dot(I_KH, P), I_KH.T) + dot(dot(K, R), K.T)

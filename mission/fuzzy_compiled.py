@@ -181,6 +181,39 @@ class CompiledFuzzy:
             out = float(self.evaluate_batch([a], [b])[0])
         return FuzzyResult((a, b), mu1, mu2, firing, cuts, out)
 
+    def parts(self, x1: float, x2: float) -> tuple[float, float, list, list, list, list]:
+        """(a, b, mu1, mu2, firing, cuts) of :meth:`evaluate_full` as plain-float lists, the same
+        numbers (``.tolist()`` of its arrays): what an explanation reads, without the output.
+
+        In plain floats when min and max cannot tell a signed zero from the other (no -0.0 in the
+        input MFs, positive rule weights); otherwise from :meth:`evaluate_full`'s arrays."""
+        sp = self._scalar
+        if not sp.plain_parts:
+            r = self.evaluate_full(x1, x2)
+            return (*r.inputs, r.mu1.tolist(), r.mu2.tolist(), r.firing.tolist(), r.cuts.tolist())
+        a = min(max(float(x1), self._lo1), self._hi1)
+        b = min(max(float(x2), self._lo2), self._hi2)
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise ValueError(f"{self.name}: inputs must be finite, got ({x1}, {x2})")
+        u1, u2 = sp.u1_list, sp.u2_list
+        i = min(max(bisect_right(u1, a) - 1, 0), len(u1) - 2)
+        j = min(max(bisect_right(u2, b) - 1, 0), len(u2) - 2)
+        d1, d2 = a - u1[i], b - u2[j]
+        mu1 = [m[i] + s[i] * d1 for m, s in sp.rows1]
+        mu2 = [m[j] + s[j] * d2 for m, s in sp.rows2]
+        # np.fmin(mu2, mu1) * weight per rule (x * 1.0 is x); each output term's cut is the max
+        # of its rules' firings (reduceat): with no NaN nor -0.0 the same value in any order
+        pairs = zip(
+            map(mu1.__getitem__, sp.rule_in1), map(mu2.__getitem__, sp.rule_in2), strict=True
+        )
+        firing = [m1 if m1 < m2 else m2 for m1, m2 in pairs]
+        if not sp.unit_weights:
+            firing = [f * w for f, w in zip(firing, sp.rule_weights, strict=True)]
+        cuts = [0.0] * len(self.out_terms)
+        for k, group in sp.groups:
+            cuts[k] = max(map(firing.__getitem__, group))
+        return a, b, mu1, mu2, firing, cuts
+
 
 class _ScalarPath:
     """The same arithmetic for one input pair, arranged for few numpy calls (the 50 Hz path).
@@ -226,6 +259,19 @@ class _ScalarPath:
         self.u1_list, self.u2_list = c.u1.tolist(), c.u2.tolist()
         self.slope1 = np.diff(c.mf1, axis=1) / np.diff(c.u1)
         self.slope2 = np.diff(c.mf2, axis=1) / np.diff(c.u2)
+        # per rule its input terms and weight; per used output term its rules
+        self.rule_in1 = c.rule_in1.tolist()
+        self.rule_in2 = c.rule_in2.tolist()
+        self.rule_weights = c.rule_weight.tolist()
+        self.unit_weights = all(w == 1.0 for w in self.rule_weights)
+        self.groups = [
+            (int(k), [n for n, r in enumerate(c.rule_out.tolist()) if r == k])
+            for k in c.used_out.tolist()
+        ]
+        mfs = np.concatenate([c.mf1.ravel(), c.mf2.ravel()])
+        self.plain_parts = bool(
+            np.all(c.rule_weight > 0.0) and not np.any((mfs == 0.0) & np.signbit(mfs))
+        )
         self.flanks = []
         self.unimodal = True
         for row in self.mfo:

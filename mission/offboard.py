@@ -173,9 +173,13 @@ class OffboardMission:
         self.ticks += 1
 
     def close(self) -> None:
-        self.vehicles.close()
-        for f in (self._log, self._tlog):
-            if f is not None:
-                f.close()
+        try:
+            self.vehicles.close()
+        finally:
+            # the run log holds up to FLUSH_EVERY_S of rows in memory: written out whatever the
+            # links did on closing
+            for f in (self._log, self._tlog):
+                if f is not None:
+                    f.close()
         if self.stopped_reason:
             print(f"mission: stopped: {self.stopped_reason}", file=sys.stderr)

@@ -1,20 +1,28 @@
 """The mission's own records: the tidy per-tick CSV and the fuzzy explanation log (JSONL).
 
-Columns are fixed (docs/interfaces.md) so plots and users' scripts can rely on them. Rows are
-flushed as they are written: a killed client leaves every completed tick on disk.
+Columns are fixed (docs/interfaces.md) so plots and users' scripts can rely on them. Each tick's
+values are kept and formatted after the tick, in bulk, at least every ``FLUSH_EVERY_S`` (0.25)
+wall seconds, every ``MAX_PENDING`` rows and at ``close``: a client that raises, is stopped
+(SIGINT/SIGTERM) or stops at ``faults.mission_stop_at`` closes its logs with every row on disk; a
+killed client (SIGKILL) loses at most the rows of the last 0.25 s of wall time. The
+explanations are built then too, from the numbers the controller kept
+(``tetherkite.mission.explain.TickExplanation``), in the same bytes as ``json`` writes the dicts.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
+import time
 from collections.abc import Mapping
 
 import numpy as np
 
 from tetherkite.mission.control_step import world_vector
+from tetherkite.mission.explain import TickExplanation
 
 CSV_COLUMNS: tuple[str, ...] = (
     "t",
@@ -83,13 +91,85 @@ def _cell(value) -> str | int | float:
     return value
 
 
-class CsvLog:
+#: wall seconds a written row may wait in memory before it is on disk (at most; users tail the
+#: files during real-time runs, and a killed client loses no more than this)
+FLUSH_EVERY_S = 0.25
+#: rows held at most between flushes (a lockstep run at 20x real time writes ~250 per flush)
+MAX_PENDING = 2048
+
+
+class _BufferedLog:
+    """A log file whose rows are kept as values at each tick and formatted in bulk after it:
+    at least every ``flush_every`` wall seconds (checked at each write), every ``MAX_PENDING``
+    rows and at ``close``. A client that raises, is stopped (SIGINT/SIGTERM) or reaches
+    ``faults.mission_stop_at`` closes its logs and so has every row on disk; a killed one
+    (SIGKILL) loses the rows of at most the last ``flush_every`` wall seconds."""
+
+    def __init__(self, path: str | os.PathLike[str], flush_every: float = FLUSH_EVERY_S):
+        self._file = open(path, "w", newline="")  # noqa: SIM115 - closed in close()
+        self._pending: list = []
+        self.flush_every = flush_every
+        self._due = time.monotonic() + flush_every
+
+    def _add(self, item) -> None:
+        pending = self._pending
+        pending.append(item)
+        if len(pending) >= MAX_PENDING or time.monotonic() >= self._due:
+            self.flush()
+
+    def flush(self) -> None:
+        """Format the pending rows, write them and flush the file."""
+        if self._pending:
+            self._format(self._pending)
+            self._pending = []
+        self._file.flush()
+        self._due = time.monotonic() + self.flush_every
+
+    def _format(self, items: list) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        if not self._file.closed:
+            try:
+                self.flush()
+            finally:
+                self._file.close()
+
+
+# what may be left of a row's numeric cells once their reprs are joined and None and nan removed
+_NUMERIC_TEXT = str.maketrans("", "", "0123456789.-+einf,")
+_CSV_SPECIAL = (",", '"', "\r", "\n")  # a cell holding one of these is quoted by csv
+
+
+def _csv_line(row: list) -> str:
+    """The line ``csv.writer`` writes for ``[_cell(v) for v in row]``, built faster.
+
+    The numeric cells (from the fourth on) are joined from their reprs in one C call, None and
+    NaN (repr "None", "nan") then emptied: exact for floats, ints and None, which is all a flight
+    logs there; anything else (a numpy scalar's repr, a bool, a string) leaves characters other
+    than a number's, and the row goes through ``csv.writer`` instead."""
+    head = [_cell(row[0]), _cell(row[1]), _cell(row[2])]
+    head = [h if type(h) is str else str(h) for h in head]
+    rest = ",".join(map(repr, row[3:])).replace("None", "").replace("nan", "")
+    if rest.translate(_NUMERIC_TEXT) or any(c in h for h in head for c in _CSV_SPECIAL):
+        return _csv_writer_line(row)
+    return f"{head[0]},{head[1]},{head[2]},{rest}\r\n"
+
+
+def _csv_writer_line(row: list) -> str:
+    out = io.StringIO()
+    csv.writer(out).writerow([_cell(v) for v in row])
+    return out.getvalue()
+
+
+class CsvLog(_BufferedLog):
     """One row per control tick; unknown column names are a programming error."""
 
-    def __init__(self, path: str | os.PathLike[str]):
-        self._file = open(path, "w", newline="")  # noqa: SIM115 - closed in close()
+    def __init__(self, path: str | os.PathLike[str], flush_every: float = FLUSH_EVERY_S):
+        super().__init__(path, flush_every)
         self._writer = csv.writer(self._file)
         self._writer.writerow(CSV_COLUMNS)
+        self._file.flush()
         self.rows = 0
 
     def write(self, row: Mapping[str, object]) -> None:
@@ -98,13 +178,17 @@ class CsvLog:
         if unknown:
             raise ValueError(f"log.csv: unknown columns {sorted(unknown)}")
         get = row.get
-        self._writer.writerow([_cell(get(k)) for k in CSV_COLUMNS])
-        self._file.flush()
-        self.rows += 1
+        self.write_values([get(k) for k in CSV_COLUMNS])
 
-    def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
+    def write_values(self, values: list) -> None:
+        """One row given as its cells in ``CSV_COLUMNS`` order (kept, formatted at the flush)."""
+        if len(values) != len(CSV_COLUMNS):
+            raise ValueError(f"log.csv: expected {len(CSV_COLUMNS)} cells, got {len(values)}")
+        self.rows += 1
+        self._add(values)
+
+    def _format(self, items: list) -> None:
+        self._file.write("".join([_csv_line(row) for row in items]))
 
 
 def _floats(v):
@@ -143,107 +227,116 @@ def _numpy_default(obj):
 _ENCODER = json.JSONEncoder(separators=(",", ":"), default=_numpy_default, allow_nan=False)
 
 
-class JsonlLog:
+def encode_record(record: Mapping[str, object]) -> str:
+    """One JSONL line's JSON (no newline): compact, NaN and inf written as null."""
+    try:
+        # fast path: numpy scalars and arrays converted only where they occur
+        return _ENCODER.encode(record)
+    except ValueError:  # a NaN or inf somewhere: written as null
+        return json.dumps(_jsonable(dict(record)), separators=(",", ":"))
+
+
+_AXES = ("pitch", "yaw")
+
+
+def _explanation_line(t, expl) -> str:
+    """The explain.jsonl line of a tick: {"t": t, "pitch": EXPL or null, "yaw": ...}."""
+    if type(t) is float and math.isfinite(t) and isinstance(expl, TickExplanation):
+        texts = [expl.json_text(k) if k in expl else "null" for k in _AXES]
+        if None not in texts:
+            return f'{{"t":{t!r},"pitch":{texts[0]},"yaw":{texts[1]}}}'
+    expl = expl or {}
+    return encode_record({"t": t, "pitch": expl.get("pitch"), "yaw": expl.get("yaw")})
+
+
+class JsonlLog(_BufferedLog):
     """One JSON object per line (the fuzzy decisions of each tick)."""
 
-    def __init__(self, path: str | os.PathLike[str]):
-        self._file = open(path, "w")  # noqa: SIM115 - closed in close()
+    def __init__(self, path: str | os.PathLike[str], flush_every: float = FLUSH_EVERY_S):
+        super().__init__(path, flush_every)
         self.lines = 0
 
     def write(self, record: Mapping[str, object]) -> None:
-        try:
-            # fast path: numpy scalars and arrays converted only where they occur
-            line = _ENCODER.encode(record)
-        except ValueError:  # a NaN or inf somewhere: written as null
-            line = json.dumps(_jsonable(dict(record)), separators=(",", ":"))
-        self._file.write(line + "\n")
-        self._file.flush()
+        """One line: ``record`` encoded as JSON at the flush (keep it unchanged until then)."""
         self.lines += 1
+        self._add((encode_record, record))
 
-    def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
+    def write_explanation(self, t: float, explanation: Mapping | None) -> None:
+        """One tick's line: its time and explanation (a controller's ``cmd.explanation``)."""
+        self.lines += 1
+        self._add((t, explanation))
+
+    def _format(self, items: list) -> None:
+        self._file.write(
+            "".join(
+                [(a(b) if a is encode_record else _explanation_line(a, b)) + "\n" for a, b in items]
+            )
+        )
 
 
 class RunLog:
     """The client's records of a flight in ``log_dir``: ``log.csv`` (one row per tick, the
-    columns of ``CSV_COLUMNS``) and ``explain.jsonl`` (the fuzzy decision of each tick)."""
+    columns of ``CSV_COLUMNS``) and ``explain.jsonl`` (the fuzzy decision of each tick).
 
-    def __init__(self, log_dir: str | os.PathLike[str]):
-        self.csv = CsvLog(os.path.join(log_dir, "log.csv"))
-        self.explain = JsonlLog(os.path.join(log_dir, "explain.jsonl"))
+    Each tick keeps its values; they are formatted after it, in bulk (``_BufferedLog``: on disk
+    within ``FLUSH_EVERY_S`` wall seconds, and all of them once ``close`` returns)."""
+
+    def __init__(self, log_dir: str | os.PathLike[str], flush_every: float = FLUSH_EVERY_S):
+        self.csv = CsvLog(os.path.join(log_dir, "log.csv"), flush_every)
+        self.explain = JsonlLog(os.path.join(log_dir, "explain.jsonl"), flush_every)
 
     def write(self, t: float, drone, rover, out) -> None:
         """One tick: ``drone``/``rover`` are the vehicles' states (tetherkite.mission.telemetry),
         ``out`` what the control step decided (tetherkite.mission.control_step.StepOutput)."""
         inputs, cmd, att = out.inputs, out.cmd, out.attitude
         lc = rover.last_sample
-        lc_w = world_vector(lc.force_ned) if lc is not None else np.full(3, np.nan)
+        lc_w = world_vector(lc.force_ned).tolist() if lc is not None else _NAN3
         f, fr = inputs.force, inputs.force_rate
-        tension = float(np.linalg.norm(f))
-        # 3-vectors as plain floats: each cell then takes _cell's first branch (same repr)
-        f, fr, lc_w = _floats(f), _floats(fr), _floats(lc_w)
+        if type(f) is np.ndarray and f.ndim == 1 and f.dtype == np.float64:
+            tension = math.sqrt(f.dot(f))  # what np.linalg.norm computes, without its checks
+        else:
+            tension = float(np.linalg.norm(f))
+        # 3-vectors as plain floats: each cell then takes the formatter's float path (same repr)
+        f, fr = _floats(f), _floats(fr)
         rover_pos, rover_vel = _floats(inputs.rover_pos), _floats(inputs.rover_vel)
         drone_pos, drone_vel = _floats(inputs.drone_pos), _floats(inputs.drone_vel)
-        roll_pitch = inputs.drone_attitude if inputs.drone_attitude is not None else (None, None)
+        att_m = inputs.drone_attitude
+        roll_pitch = _floats(att_m) if att_m is not None else (None, None)
         angle = math.atan2(-f[2], math.hypot(f[0], f[1])) if tension > 0 else math.nan
         wind = cmd.wind_estimate if cmd is not None and cmd.wind_estimate is not None else None
         w = wind if wind is not None else (None, None, None)
-        point, ref_vel = out.point, out.ref_vel
-        row = {
-            "t": t,
-            "drone_mode": drone.mode,
-            "armed": drone.armed,
-            "rover_x": rover_pos[0],
-            "rover_y": rover_pos[1],
-            "rover_z": rover_pos[2],
-            "rover_vx": rover_vel[0],
-            "rover_vy": rover_vel[1],
-            "rover_vz": rover_vel[2],
-            "rover_yaw": out.rover_yaw,
-            "drone_x": drone_pos[0],
-            "drone_y": drone_pos[1],
-            "drone_z": drone_pos[2],
-            "drone_vx": drone_vel[0],
-            "drone_vy": drone_vel[1],
-            "drone_vz": drone_vel[2],
-            "drone_roll": roll_pitch[0],
-            "drone_pitch": roll_pitch[1],
-            "drone_yaw": inputs.drone_yaw,
-            "loadcell_x": lc_w[0],
-            "loadcell_y": lc_w[1],
-            "loadcell_z": lc_w[2],
-            "fm_x": f[0],
-            "fm_y": f[1],
-            "fm_z": f[2],
-            "fm_rate_x": fr[0],
-            "fm_rate_y": fr[1],
-            "fm_rate_z": fr[2],
-            "tension": tension,
-            "tether_angle": angle,
-            "in1_pitch": cmd.in1_pitch if cmd else None,
-            "in2_pitch": cmd.in2_pitch if cmd else None,
-            "in1_yaw": cmd.in1_yaw if cmd else None,
-            "in2_yaw": cmd.in2_yaw if cmd else None,
-            "theta_f": cmd.theta_f if cmd else None,
-            "psi_f": cmd.psi_f if cmd else None,
-            "yaw_rate_d": out.yaw_rate,
-            "roll_d": att[0],
-            "pitch_d": att[1],
-            "yaw_d": att[2],
-            "thrust": out.thrust,
-            "wind_est_x": w[0],
-            "wind_est_y": w[1],
-            "wind_est_z": w[2],
-            "rover_goal_x": point.pos[0] if point is not None else None,
-            "rover_goal_y": point.pos[1] if point is not None else None,
-            "rover_cmd_vx": ref_vel[0],
-            "rover_cmd_vy": ref_vel[1],
-        }
-        self.csv.write(row)
-        expl = cmd.explanation if cmd is not None and cmd.explanation else {}
-        self.explain.write({"t": t, "pitch": expl.get("pitch"), "yaw": expl.get("yaw")})
+        point, ref_vel = out.point, _floats(out.ref_vel)
+        if cmd is not None:
+            decision = [cmd.in1_pitch, cmd.in2_pitch, cmd.in1_yaw, cmd.in2_yaw]
+            decision += (cmd.theta_f, cmd.psi_f)
+        else:
+            decision = [None] * 6
+        goal = _floats(point.pos) if point is not None else (None, None)
+        # the cells in CSV_COLUMNS order
+        row = [t, drone.mode, drone.armed, *rover_pos, *rover_vel, out.rover_yaw]
+        row += drone_pos
+        row += drone_vel
+        row += (roll_pitch[0], roll_pitch[1], inputs.drone_yaw)
+        row += lc_w
+        row += f
+        row += fr
+        row += (tension, angle)
+        row += decision
+        row += (out.yaw_rate, att[0], att[1], att[2], out.thrust, w[0], w[1], w[2])
+        row += (goal[0], goal[1], ref_vel[0], ref_vel[1])
+        self.csv.write_values(row)
+        expl = cmd.explanation if cmd is not None and cmd.explanation else None
+        self.explain.write_explanation(t, expl)
+
+    def flush(self) -> None:
+        self.csv.flush()
+        self.explain.flush()
 
     def close(self) -> None:
-        self.csv.close()
-        self.explain.close()
+        try:
+            self.csv.close()
+        finally:
+            self.explain.close()
+
+
+_NAN3 = [math.nan, math.nan, math.nan]

@@ -115,10 +115,11 @@ class VehicleState:
             if msg.name.rstrip("\x00") != "TETHER":
                 return
             t = msg.time_usec / 1e6
-            force = np.array([msg.x, msg.y, msg.z], dtype=float)
-            if not np.all(np.isfinite(force)):
+            x, y, z = float(msg.x), float(msg.y), float(msg.z)
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 self.stale_dropped += 1
                 return
+            force = np.array([x, y, z])
             if self._fresh(self.loadcell_t, t):
                 self.loadcell_t = t
                 sample = LoadCellSample(t, force)
