@@ -50,6 +50,8 @@ GPS = mavlink2.MAV_SYS_STATUS_SENSOR_GPS
 SENSORS_PRESENT = STATE_FED | GPS | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 PREARM_CHECK = mavlink2.MAV_SYS_STATUS_PREARM_CHECK
 BATTERY_MV = 12600  # the bench supply BATTERY_STATUS reports: 3 cells of 4.2 V
+# its BATTERY_STATUS.voltages [mV]: the 3 cells, UINT16_MAX for the 7 cells it does not have
+BATTERY_CELLS_MV = (4200,) * 3 + (65535,) * 7
 # PX4 SITL's GPS (sensor_gps_sim): hdop 0.7 and vdop 1.1, which GPS_RAW_INT carries x 100 as
 # eph/epv (streams/GPS_RAW_INT.hpp); eph 0.9 m, epv 1.78 m, speed accuracy 0.4 m/s as h_acc,
 # v_acc, vel_acc [mm, mm/s]
@@ -86,6 +88,7 @@ class DroneMavlink(MavlinkVehicle):
         self.commands[mavlink2.MAV_CMD_NAV_TAKEOFF] = self._cmd_nav_takeoff
         self.commands[mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH] = self._cmd_nav_return_to_launch
         self.commands[mavlink2.MAV_CMD_DO_REPOSITION] = self._cmd_do_reposition
+        self._euler_of = self._euler = None  # the rotation rows self._euler is of
 
     def _param_entries(self):
         physics = self.control.physics
@@ -149,53 +152,55 @@ class DroneMavlink(MavlinkVehicle):
         n, e, d = self._local_of(cmd.params[4], cmd.params[5], cmd.params[6])
         return self._answer(*self.control.request_reposition(now, (n, e, d)))
 
-    # -- telemetry out --------------------------------------------------------------------
-    def _rates_frd(self) -> tuple[float, float, float]:
-        p, q, r = self.control.rate_flu
-        return p, -q, -r
+    # -- telemetry out (each builder: the pymavlink constructor's arguments, vehicle.py) -------
+    def _euler_ned_frd(self) -> tuple[float, float, float]:
+        """(roll, pitch, yaw) of the attitude in LOCAL_NED -> FRD, once per physics step's
+        rotation rows (a new tuple each step: ATTITUDE and the heading share it)."""
+        rot = self.control.rot
+        if rot is not self._euler_of:
+            self._euler = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))
+            self._euler_of = rot
+        return self._euler
 
     def _msg_ATTITUDE(self):
-        if self.control.state is None:
+        c = self.control
+        if c.state is None:
             return None
-        rows = frames.rows_enu_flu_to_ned_frd(self.control.rot)
-        roll, pitch, yaw = frames.zyx_euler_from_rows(rows)
-        p, q, r = self._rates_frd()
-        return mavlink2.MAVLink_attitude_message(self.time_boot_ms, roll, pitch, yaw, p, q, r)
+        roll, pitch, yaw = self._euler_ned_frd()
+        p, q, r = c.rate_flu
+        return (self.time_boot_ms, roll, pitch, yaw, p, -q, -r)
 
     def _msg_ATTITUDE_QUATERNION(self):
-        if self.control.state is None:
+        c = self.control
+        if c.state is None:
             return None
-        q = frames.rows_to_quat_wxyz(frames.rows_enu_flu_to_ned_frd(self.control.rot))
-        p, qq, r = self._rates_frd()
-        return mavlink2.MAVLink_attitude_quaternion_message(
-            self.time_boot_ms, *q, p, qq, r, [0.0, 0.0, 0.0, 0.0]
-        )
+        w, x, y, z = frames.rows_to_quat_wxyz(frames.rows_enu_flu_to_ned_frd(c.rot))
+        p, q, r = c.rate_flu
+        return (self.time_boot_ms, w, x, y, z, p, -q, -r, [0.0, 0.0, 0.0, 0.0])
 
     def _msg_ATTITUDE_TARGET(self):
         c = self.control
         t = c.target
         q = frames.attitude_target_quaternion(t.phi, t.theta, t.psi)
         thrust = c.collective / c.physics.max_thrust
-        return mavlink2.MAVLink_attitude_target_message(
-            self.time_boot_ms, 0, q, t.phi_rate, -t.theta_rate, -t.psi_rate, thrust
-        )
+        return (self.time_boot_ms, 0, q, t.phi_rate, -t.theta_rate, -t.psi_rate, thrust)
 
     def _msg_LOCAL_POSITION_NED(self):
-        s = self.control.state
-        if s is None:
+        pose = self.pose_ned()
+        if pose is None:
             return None
-        p = frames.enu_to_ned_floats(s.drone_pos.tolist())
-        v = frames.enu_to_ned_floats(s.drone_vel.tolist())
-        return mavlink2.MAVLink_local_position_ned_message(self.time_boot_ms, *p, *v)
+        (n, e, d), (vn, ve, vd), _ = pose
+        return (self.time_boot_ms, n, e, d, vn, ve, vd)
 
     def _pose_ned(self):
         s = self.control.state
         if s is None:
             return None
-        p = frames.enu_to_ned_floats(s.drone_pos.tolist())
-        v = frames.enu_to_ned_floats(s.drone_vel.tolist())
-        yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(self.control.rot))[2]
-        return p, v, yaw
+        # the step's float tuples (StepView.vehicles: drone pos 4, vel 6), not the snapshot
+        vehicles = s.vehicles
+        p = frames.enu_to_ned_floats(vehicles[4])
+        v = frames.enu_to_ned_floats(vehicles[6])
+        return p, v, self._euler_ned_frd()[2]
 
     def health(self) -> int:
         """SYS_STATUS onboard_control_sensors_health (module docstring)."""
@@ -210,7 +215,7 @@ class DroneMavlink(MavlinkVehicle):
 
     def _msg_SYS_STATUS(self):
         # PX4 (streams/SYS_STATUS.hpp): enabled = present, or required and unhealthy
-        return mavlink2.MAVLink_sys_status_message(
+        return (
             SENSORS_PRESENT, SENSORS_PRESENT, self.health(), 0, BATTERY_MV, -1, -1,
             0, 0, 0, 0, 0, 0,
         )  # fmt: skip
@@ -229,15 +234,13 @@ class DroneMavlink(MavlinkVehicle):
         return mavlink2.MAV_LANDED_STATE_IN_AIR
 
     def _msg_EXTENDED_SYS_STATE(self):
-        return mavlink2.MAVLink_extended_sys_state_message(
-            mavlink2.MAV_VTOL_STATE_UNDEFINED, self._landed_state()
-        )
+        return (mavlink2.MAV_VTOL_STATE_UNDEFINED, self._landed_state())
 
     def _msg_GPS_RAW_INT(self):
         """GPS_RAW_INT as PX4 SITL sends it (streams/GPS_RAW_INT.hpp over sensor_gps_sim): the
         position without the simulated noise, time_usec the sample's boot time (SITL has no
         UTC), satellites SIM_GPS_USED, a 3-D fix from 4 of them."""
-        pose = self._pose_ned()
+        pose = self.pose_ned()
         if pose is None:
             return None
         (n, e, d), (vn, ve, _), _ = pose
@@ -245,7 +248,7 @@ class DroneMavlink(MavlinkVehicle):
         sats = self.gps_satellites()
         fix = mavlink2.GPS_FIX_TYPE_3D_FIX if sats >= 4 else mavlink2.GPS_FIX_TYPE_NO_FIX
         alt_mm = int(round(alt * 1000.0))
-        return mavlink2.MAVLink_gps_raw_int_message(
+        return (
             self.time_boot_ms * 1000, fix, int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm,
             GPS_EPH, GPS_EPV, int(round(math.hypot(vn, ve) * 100.0)),
             centidegrees(math.atan2(ve, vn)), sats, alt_mm, GPS_H_ACC, GPS_V_ACC, GPS_VEL_ACC,
@@ -255,31 +258,28 @@ class DroneMavlink(MavlinkVehicle):
     def _msg_ALTITUDE(self):
         """ALTITUDE (streams/ALTITUDE.hpp): monotonic (the barometer's, truth here) and AMSL
         altitudes, local (-z), relative to home; terrain and clearance NaN (no range sensor)."""
-        pose = self._pose_ned()
+        pose = self.pose_ned()
         if pose is None:
             return None
         d = pose[0][2]
         amsl = self.origin.alt - d
         rel = float(self.control.home_ned[2]) - d
-        return mavlink2.MAVLink_altitude_message(
-            self.time_boot_ms * 1000, amsl, amsl, -d, rel, math.nan, math.nan
-        )
+        return (self.time_boot_ms * 1000, amsl, amsl, -d, rel, math.nan, math.nan)
 
     def _msg_VFR_HUD(self):
         """VFR_HUD (streams/VFR_HUD.hpp): no airspeed sensor (NaN), ground speed, heading
         [deg], throttle [%] of the collective while armed, AMSL altitude, climb rate."""
-        pose = self._pose_ned()
+        pose = self.pose_ned()
         if pose is None:
             return None
         (_, _, d), (vn, ve, vd), yaw = pose
         c = self.control
         throttle = c.collective / c.physics.max_thrust * 100.0 if c.commander.armed else 0.0
-        return mavlink2.MAVLink_vfr_hud_message(
+        return (
             math.nan, math.hypot(vn, ve), centidegrees(yaw) // 100, int(round(throttle)),
             self.origin.alt - d, -vd,
         )  # fmt: skip
 
     def _msg_BATTERY_STATUS(self):
         # a bench supply: the sim has no battery model, so capacity and charge are unknown (-1)
-        cells = [4200] * 3 + [65535] * 7
-        return mavlink2.MAVLink_battery_status_message(0, 1, 1, 32767, cells, -1, -1, -1, -1)
+        return (0, 1, 1, 32767, list(BATTERY_CELLS_MV), -1, -1, -1, -1)

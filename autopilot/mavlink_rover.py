@@ -39,7 +39,7 @@ from tetherkite.autopilot.commander import Result
 from tetherkite.autopilot.paramtable import rover_entries
 from tetherkite.autopilot.rover import RoverControl
 from tetherkite.autopilot.setpoints import parse_position_target
-from tetherkite.autopilot.vehicle import Answer, Command, MavlinkVehicle
+from tetherkite.autopilot.vehicle import Answer, Command, MavlinkVehicle, send_fields
 from tetherkite.autopilot.winch_control import LIMIT_TOLERANCE, WinchMode
 from tetherkite.common import frames
 
@@ -76,10 +76,15 @@ def winch_status_flags(length: float, speed: float, relaxed: bool, broken: bool,
 
 def winch_status_message(t: float, winch, tension_n: float, limits):
     """WINCH_STATUS of a ``WinchState`` at sim time ``t``, line force ``tension_n`` [N] -> kg."""
+    return mavlink2.MAVLink_winch_status_message(*winch_status_fields(t, winch, tension_n, limits))
+
+
+def winch_status_fields(t: float, winch, tension_n: float, limits) -> tuple:
+    """:func:`winch_status_message`'s constructor arguments."""
     flags = winch_status_flags(
         float(winch.length), float(winch.speed), bool(winch.relaxed), bool(winch.broken), limits
     )
-    return mavlink2.MAVLink_winch_status_message(
+    return (
         int(round(t * 1e6)),
         float(winch.length),
         float(winch.speed),
@@ -93,10 +98,16 @@ def winch_status_message(t: float, winch, tension_n: float, limits):
 
 def tether_message(sample):
     """DEBUG_VECT "TETHER" of one load-cell sample: its sim time, its force in NED [N]."""
+    return mavlink2.MAVLink_debug_vect_message(*tether_fields(sample))
+
+
+def tether_fields(sample) -> tuple:
+    """:func:`tether_message`'s constructor arguments."""
     x, y, z = frames.enu_to_ned_floats(sample.force)
-    return mavlink2.MAVLink_debug_vect_message(
-        b"TETHER", int(round(float(sample.t) * 1e6)), x, y, z
-    )
+    return (b"TETHER", int(round(float(sample.t) * 1e6)), x, y, z)
+
+
+DEBUG_VECT = mavlink2.MAVLink_debug_vect_message
 
 
 class RoverMavlink(MavlinkVehicle):
@@ -120,6 +131,7 @@ class RoverMavlink(MavlinkVehicle):
         self.handlers["SET_POSITION_TARGET_LOCAL_NED"] = self._on_set_position_target
         self.commands[mavlink2.MAV_CMD_DO_WINCH] = self._cmd_do_winch
         self._sample_sent = None
+        self._attitude_of = self._att = None  # the state self._att is _attitude() of
 
     def _param_entries(self):
         return rover_entries()
@@ -137,35 +149,49 @@ class RoverMavlink(MavlinkVehicle):
             self._sample_sent = sample
             if self._notices:
                 self._send_notices()  # the step's notices first, as its update() came first
-            self.send(tether_message(sample))
+            fields = tether_fields(sample)
+            for link in self.links:
+                send_fields(link, DEBUG_VECT, fields)
         MavlinkVehicle.publish_due(self, now)  # not super(): a super object every physics step
 
-    def _msg_ATTITUDE(self):
+    # -- telemetry out (each builder: the pymavlink constructor's arguments, vehicle.py) -------
+    def _attitude(self):
+        """(R_enu_flu rows, (roll, pitch, yaw) LOCAL_NED -> FRD) of the state, once per state:
+        ATTITUDE and the heading share it. None before the first state."""
         s = self.control.state
-        if s is None:
+        if s is not self._attitude_of:
+            self._attitude_of = s
+            if s is None:
+                self._att = None
+            else:
+                # the step's float tuples (StepView.vehicles: rover quat 1), not the snapshot
+                rot = frames.quat_xyzw_rows(s.vehicles[1])
+                self._att = rot, frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))
+        return self._att
+
+    def _msg_ATTITUDE(self):
+        att = self._attitude()
+        if att is None:
             return None
-        rot = frames.quat_xyzw_rows(s.rover_quat.tolist())
-        roll, pitch, yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))
-        p, q, r = frames.body_rate_flu_rows(rot, s.rover_omega.tolist())
-        return mavlink2.MAVLink_attitude_message(self.time_boot_ms, roll, pitch, yaw, p, -q, -r)
+        rot, (roll, pitch, yaw) = att
+        p, q, r = frames.body_rate_flu_rows(rot, self.control.state.vehicles[3])
+        return (self.time_boot_ms, roll, pitch, yaw, p, -q, -r)
 
     def _msg_LOCAL_POSITION_NED(self):
-        s = self.control.state
-        if s is None:
+        pose = self.pose_ned()
+        if pose is None:
             return None
-        p = frames.enu_to_ned_floats(s.rover_pos.tolist())
-        v = frames.enu_to_ned_floats(s.rover_vel.tolist())
-        return mavlink2.MAVLink_local_position_ned_message(self.time_boot_ms, *p, *v)
+        (n, e, d), (vn, ve, vd), _ = pose
+        return (self.time_boot_ms, n, e, d, vn, ve, vd)
 
     def _pose_ned(self):
-        s = self.control.state
-        if s is None:
+        att = self._attitude()
+        if att is None:
             return None
-        p = frames.enu_to_ned_floats(s.rover_pos.tolist())
-        v = frames.enu_to_ned_floats(s.rover_vel.tolist())
-        rot = frames.quat_xyzw_rows(s.rover_quat.tolist())
-        yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))[2]
-        return p, v, yaw
+        vehicles = self.control.state.vehicles  # rover pos 0, vel 2
+        p = frames.enu_to_ned_floats(vehicles[0])
+        v = frames.enu_to_ned_floats(vehicles[2])
+        return p, v, att[1][2]
 
     def _msg_SYS_STATUS(self):
         health = mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
@@ -175,9 +201,7 @@ class RoverMavlink(MavlinkVehicle):
                 health |= GPS
             if self.ready_to_arm()[0]:
                 health |= mavlink2.MAV_SYS_STATUS_PREARM_CHECK
-        return mavlink2.MAVLink_sys_status_message(
-            SENSORS_PRESENT, SENSORS_PRESENT, health, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0
-        )
+        return (SENSORS_PRESENT, SENSORS_PRESENT, health, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)
 
     # -- the winch -------------------------------------------------------------------------
     def _msg_WINCH_STATUS(self):
@@ -187,7 +211,7 @@ class RoverMavlink(MavlinkVehicle):
             return None  # no winch fitted: nothing to report
         r = s.tension_rover
         tension = math.sqrt(float(r[0]) ** 2 + float(r[1]) ** 2 + float(r[2]) ** 2)
-        return winch_status_message(float(s.t), s.winch, tension, w.limits)
+        return winch_status_fields(float(s.t), s.winch, tension, w.limits)
 
     def _cmd_do_winch(self, cmd: Command, now: float) -> Answer:
         """MAV_CMD_DO_WINCH (module docstring): the answer and, if refused, why (STATUSTEXT)."""

@@ -62,6 +62,12 @@ _ACC_BITS = 64 | 128 | 256
 _FORCE_SET = 512
 _YAW_IGNORE, _YAW_RATE_IGNORE = 1024, 2048
 
+_ATTITUDE_IGNORE = mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+_THROTTLE_IGNORE = mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+_ROLL_RATE_IGNORE = mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+_PITCH_RATE_IGNORE = mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+_YAW_RATE_IGNORE_ATT = mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+
 QUAT_NORM_TOLERANCE = 1e-2
 MAX_RATE = 20.0  # rad/s; beyond this a body rate is a corrupt value, not a command
 MAX_COORD = 1.0e4  # m
@@ -107,6 +113,13 @@ def _finite(name: str, field: str, value, limit: float) -> float:
     return v
 
 
+def _body_rate(msg, mask: int, bit: int, field: str) -> float | None:
+    """A SET_ATTITUDE_TARGET body rate [rad/s], None when the type_mask ``bit`` ignores it."""
+    if mask & bit:
+        return None
+    return _finite("SET_ATTITUDE_TARGET", field, getattr(msg, field), MAX_RATE)
+
+
 def parse_attitude_target(msg) -> AttitudeSetpoint:
     """Check a SET_ATTITUDE_TARGET; raise InvalidSetpoint on the first bad field."""
     name = "SET_ATTITUDE_TARGET"
@@ -114,32 +127,29 @@ def parse_attitude_target(msg) -> AttitudeSetpoint:
     if mask & ~ATT_KNOWN_BITS:
         raise InvalidSetpoint(name, "type_mask", f"only bits 0x{ATT_KNOWN_BITS:02x}", mask)
     q = None
-    if not mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+    if not mask & _ATTITUDE_IGNORE:
         qa = [float(c) for c in msg.q]
         if len(qa) != 4 or not all(map(math.isfinite, qa)):
             raise InvalidSetpoint(name, "q", "finite components", list(msg.q))
-        norm = math.sqrt(sum(c * c for c in qa))
+        w, x, y, z = qa
+        norm = math.sqrt(sum((w * w, x * x, y * y, z * z)))
         if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
             raise InvalidSetpoint(
                 name, "q", f"a unit quaternion (|q| = 1 +- {QUAT_NORM_TOLERANCE})", round(norm, 6)
             )
-        q = tuple(c / norm for c in qa)
-    rates = []
-    for bit, field in (
-        (mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE, "body_roll_rate"),
-        (mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE, "body_pitch_rate"),
-        (mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE, "body_yaw_rate"),
-    ):
-        rates.append(None if mask & bit else _finite(name, field, getattr(msg, field), MAX_RATE))
+        q = (w / norm, x / norm, y / norm, z / norm)
+    roll = _body_rate(msg, mask, _ROLL_RATE_IGNORE, "body_roll_rate")
+    pitch = _body_rate(msg, mask, _PITCH_RATE_IGNORE, "body_pitch_rate")
+    yaw = _body_rate(msg, mask, _YAW_RATE_IGNORE_ATT, "body_yaw_rate")
     thrust = None
-    if not mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
+    if not mask & _THROTTLE_IGNORE:
         t = float(msg.thrust)
         if not (0.0 <= t <= 1.0):
             raise InvalidSetpoint(name, "thrust", "a normalised value in [0, 1]", msg.thrust)
         thrust = t
-    if q is None and thrust is None and all(r is None for r in rates):
+    if q is None and thrust is None and roll is None and pitch is None and yaw is None:
         raise InvalidSetpoint(name, "type_mask", "at least one used field", mask)
-    return AttitudeSetpoint(q, tuple(rates), thrust, int(msg.time_boot_ms))
+    return AttitudeSetpoint(q, (roll, pitch, yaw), thrust, int(msg.time_boot_ms))
 
 
 def parse_position_target(msg) -> PositionSetpoint:

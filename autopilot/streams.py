@@ -93,16 +93,25 @@ def link_rates(mode: str, names) -> dict[str, float]:
     return {name: table.get(name, 0.0) for name in names}
 
 
+#: [s] a stream is due this much before its due time: sim times are float products of the step
+#: count, and a due time an exact multiple of the interval must not miss its step by one ulp
+DUE_TOLERANCE = 1e-9
+
+
 class StreamScheduler:
-    """One link's streams: message name -> interval [s]; ``due(now)`` yields the names to send."""
+    """One link's streams: message name -> interval [s]; ``due(now)`` yields the names to send.
+
+    ``earliest`` is the first due time of any stream (nothing is due before it), so a caller at
+    the physics rate (240 Hz), where most steps have nothing due, can skip with one compare;
+    ``on_change(earliest)``, when set, is called whenever SET_MESSAGE_INTERVAL moves it earlier.
+    """
 
     def __init__(self, defaults_hz: dict[str, float]):
         self.defaults = {name: (1.0 / hz if hz > 0 else None) for name, hz in defaults_hz.items()}
         self.interval: dict[str, float | None] = dict(self.defaults)
         self.next_due: dict[str, float] = dict.fromkeys(self.defaults, 0.0)
-        # earliest due time of any stream: due() runs at the physics rate (240 Hz) and most
-        # steps have nothing due, so that is one compare
-        self._earliest = 0.0
+        self.earliest = 0.0
+        self.on_change = None
 
     def known(self, name: str) -> bool:
         return name in self.defaults
@@ -116,7 +125,9 @@ class StreamScheduler:
         else:
             self.interval[name] = interval_us * 1e-6
         self.next_due[name] = now
-        self._earliest = min(self._earliest, now)
+        self.earliest = min(self.earliest, now)
+        if self.on_change is not None:
+            self.on_change(self.earliest)
 
     def interval_us(self, name: str) -> int:
         """MESSAGE_INTERVAL's value: -1 when disabled."""
@@ -124,8 +135,8 @@ class StreamScheduler:
         return -1 if iv is None else int(round(iv * 1e6))
 
     def due(self, now: float) -> list[str]:
-        eps = 1e-9
-        if now + eps < self._earliest:
+        t = now + DUE_TOLERANCE
+        if t < self.earliest:
             return []
         out = []
         earliest = math.inf
@@ -134,10 +145,11 @@ class StreamScheduler:
             if iv is None:
                 continue
             nd = next_due[name]
-            if now + eps >= nd:
+            if t >= nd:
                 out.append(name)
                 # next multiple of the interval after now: a slow loop skips, it does not burst
-                nd = next_due[name] = (math.floor((now + eps) / iv) + 1) * iv
-            earliest = min(earliest, nd)
-        self._earliest = earliest
+                nd = next_due[name] = (math.floor(t / iv) + 1) * iv
+            if nd < earliest:
+                earliest = nd
+        self.earliest = earliest
         return out

@@ -6,8 +6,12 @@ control side (:mod:`tetherkite.autopilot.control`): it builds telemetry from the
 state and turns what arrives into checked setpoints and typed requests for it, as PX4's mavlink
 module sits beside commander and the controllers.
 
-- Telemetry: message ``NAME`` is built by the method ``_msg_NAME`` (None while there is nothing to
-  say), only when it is due or asked for, once per physics step however many links want it.
+- Telemetry: message ``NAME``'s fields are built by the method ``_msg_NAME``: the pymavlink
+  constructor's arguments as a tuple (None while there is nothing to say), only when it is due or
+  asked for, once per physics step however many links want it. A stream is packed straight from
+  them (:func:`tetherkite.common.mavlink_codec.send_fields`: pymavlink's bytes, no message
+  object); :meth:`MavlinkVehicle.build` and REQUEST_MESSAGE make the message object. A physics
+  step at which no stream is due on any link costs one float compare.
   ``streamed`` lists the streams; each link has its own rates, PX4 SITL's defaults for its mode
   (:mod:`tetherkite.autopilot.streams`: the offboard port "onboard", the ground-station port
   "normal"). SET_MESSAGE_INTERVAL changes the rates of the link it arrives on only, REQUEST_MESSAGE
@@ -32,6 +36,7 @@ module sits beside commander and the controllers.
 from __future__ import annotations
 
 import math
+import struct
 import time
 from typing import NamedTuple
 
@@ -44,7 +49,8 @@ from tetherkite.autopilot.link import UdpLink
 from tetherkite.autopilot.param_encoding import from_wire, to_wire
 from tetherkite.autopilot.paramtable import ParamTable
 from tetherkite.autopilot.setpoints import InvalidSetpoint
-from tetherkite.autopilot.streams import StreamScheduler, link_mode, link_rates
+from tetherkite.autopilot.streams import DUE_TOLERANCE, StreamScheduler, link_mode, link_rates
+from tetherkite.common import mavlink_codec
 from tetherkite.common.geodesy import GeodeticOrigin
 from tetherkite.common.px4_modes import LAND, Mode
 
@@ -116,6 +122,25 @@ def message_name(msg_id: int) -> str | None:
     return None if cls is None else cls.msgname
 
 
+def message_class(name: str):
+    """The pymavlink class of message ``name`` (common.xml's MAVLINK_MSG_ID_<name>)."""
+    return mavlink2.mavlink_map[getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")]
+
+
+# What UdpLink.send counts in send_errors instead of raising: a value that cannot be packed
+# (e.g. a float beyond float32) must not stop the simulation
+UNPACKABLE = (OverflowError, ValueError, TypeError, struct.error)
+
+
+def send_fields(link: UdpLink, cls, fields) -> None:
+    """``link.send(cls(*fields))`` without the message object, unpackable values counted in
+    ``link.send_errors`` as UdpLink.send counts them."""
+    try:
+        mavlink_codec.send_fields(link.mav, cls, fields)
+    except UNPACKABLE:
+        link.send_errors += 1
+
+
 class MavlinkVehicle:
     """One MAVLink system: ``sysid``, component 1, one UdpLink per destination port (the first
     the offboard API's, PX4 mode "onboard"; the others ground stations', "normal"), around
@@ -141,6 +166,7 @@ class MavlinkVehicle:
         self.sysid = sysid
         self.origin = origin or GeodeticOrigin()
         self.builders = {n[5:]: getattr(self, n) for n in dir(self) if n.startswith("_msg_")}
+        self.classes = {name: message_class(name) for name in self.builders}
         unbuilt = sorted(set(self.streamed) - set(self.builders))
         if unbuilt:
             raise TypeError(f"{type(self).__name__}: streams without a _msg_ builder: {unbuilt}")
@@ -151,6 +177,8 @@ class MavlinkVehicle:
         if network is not None:  # a MemoryNetwork (tetherkite.common.transport): one process
             self._link_args["network"] = network
         self.links: list[UdpLink] = []
+        # the earliest due time of any stream on any link: the per-step early-out
+        self._next_due = -math.inf
         for i, p in enumerate(ports):
             if p:
                 self.add_link(p, i)
@@ -186,6 +214,9 @@ class MavlinkVehicle:
         self._invalid_reported_at = -math.inf
         self._notices = control.notices  # the control's queue itself: one lookup per step
         self.now = 0.0
+        self._ms_now: float | None = None  # the sim time self._ms is time_boot_ms of
+        self._ms = 0
+        self._pose_of = self._pose = None  # the state self._pose is pose_ned() of
 
     def _param_entries(self):
         return []
@@ -194,14 +225,25 @@ class MavlinkVehicle:
         """A new link to ``dest_port``: PX4 mode and default streams of place ``link_id``."""
         mode = link_mode(link_id)
         link = UdpLink(dest_port, self.sysid, 1, link_id=link_id, mode=mode, **self._link_args)
-        link.streams = StreamScheduler(link_rates(mode, self.streamed))
+        link.streams = streams = StreamScheduler(link_rates(mode, self.streamed))
+        streams.on_change = self._stream_changed
+        self._stream_changed(streams.earliest)
         self.links.append(link)
         return link
+
+    def _stream_changed(self, earliest: float) -> None:
+        if earliest < self._next_due:
+            self._next_due = earliest
 
     # -- sending ---------------------------------------------------------------------------
     @property
     def time_boot_ms(self) -> int:
-        return self.clock.ms_at(self.now)
+        # every message of a physics step carries it: computed once per sim time
+        now = self.now
+        if now != self._ms_now:
+            self._ms = self.clock.ms_at(now)
+            self._ms_now = now
+        return self._ms
 
     def send(self, msg, link: UdpLink | None = None) -> None:
         for lk in [link] if link is not None else self.links:
@@ -227,7 +269,17 @@ class MavlinkVehicle:
     def build(self, name: str):
         """The message ``name`` built from the vehicle's current state (or None)."""
         builder = self.builders.get(name)
-        return None if builder is None else builder()
+        fields = None if builder is None else builder()
+        return None if fields is None else self.classes[name](*fields)
+
+    def send_built(self, name: str, link: UdpLink | None = None) -> None:
+        """Message ``name`` from the current state, if there is one, on ``link`` (all links if
+        None), packed from its fields."""
+        fields = self.builders[name]()
+        if fields is not None:
+            cls = self.classes[name]
+            for lk in [link] if link is not None else self.links:
+                send_fields(lk, cls, fields)
 
     def publish_due(self, now: float) -> None:
         """Send the control's notices, then on each link every stream due there at sim time
@@ -235,53 +287,73 @@ class MavlinkVehicle:
         self.now = now
         if self._notices:
             self._send_notices()
-        built = None
+        if now + DUE_TOLERANCE < self._next_due:
+            return  # the common case at the physics rate: nothing due on any link
+        built = {}
+        builders, classes = self.builders, self.classes
+        markers = self.lockstep_markers
+        next_due = math.inf
+        pack_and_send = mavlink_codec.send_fields
         for link in self.links:
-            names = link.streams.due(now)
-            if not names:
-                continue  # the common case at the physics rate: nothing due on this link
-            if built is None:
-                built = {}
-            for name in names:
-                if name == "SYSTEM_TIME" and self.lockstep_markers:
+            streams = link.streams
+            for name in streams.due(now):
+                if markers and name == "SYSTEM_TIME":
                     continue  # in lockstep SYSTEM_TIME is the tick marker, sent last, only then
                 if name in built:
-                    msg = built[name]
+                    fields = built[name]
                 else:
-                    msg = built[name] = self.builders[name]()
-                if msg is not None:
-                    link.send(msg)
+                    fields = built[name] = builders[name]()
+                if fields is not None:
+                    try:  # send_fields(link, ...) inlined: one call less per message
+                        pack_and_send(link.mav, classes[name], fields)
+                    except UNPACKABLE:
+                        link.send_errors += 1
+            if streams.earliest < next_due:
+                next_due = streams.earliest
+        self._next_due = next_due
 
     def tick_marker(self, now: float) -> None:
         """SYSTEM_TIME carrying the tick time: the lockstep marker (sent last in a tick)."""
         self.now = now
-        self.send(self._msg_SYSTEM_TIME())
+        self.send_built("SYSTEM_TIME")
 
     def _msg_HEARTBEAT(self):
         c = self.control.commander
         status = mavlink2.MAV_STATE_STANDBY
         if c.armed:
             status = mavlink2.MAV_STATE_CRITICAL if c.failsafe else mavlink2.MAV_STATE_ACTIVE
-        return mavlink2.MAVLink_heartbeat_message(
-            self.mav_type, mavlink2.MAV_AUTOPILOT_PX4, c.base_mode, c.mode.custom_mode, status, 3
+        return (
+            self.mav_type,
+            mavlink2.MAV_AUTOPILOT_PX4,
+            c.base_mode,
+            c.mode.custom_mode,
+            status,
+            3,
         )
 
     def _msg_SYSTEM_TIME(self):
-        unix_us = self._unix_base_us + self.clock.usec_at(self.now)
-        return mavlink2.MAVLink_system_time_message(unix_us, self.time_boot_ms)
+        return (self._unix_base_us + self.clock.usec_at(self.now), self.time_boot_ms)
 
     def _msg_AUTOPILOT_VERSION(self):
         # flight_sw_version in PX4's encoding: major.minor.patch.type (0xFF = release)
         version = (1 << 24) | (14 << 16) | (0 << 8) | 0xFF
-        return mavlink2.MAVLink_autopilot_version_message(
-            CAPABILITIES, version, 0, 0, 0, b"\0" * 8, b"\0" * 8, b"\0" * 8, 0, 0, self.sysid
-        )
+        z8 = b"\0" * 8
+        return (CAPABILITIES, version, 0, 0, 0, z8, z8, z8, 0, 0, self.sysid)
 
     # -- positions (the vehicle's edge says where its body is) -----------------------------
     def _pose_ned(self):
         """(position, velocity) LOCAL_NED [m, m/s] as float tuples and the heading (NED yaw,
         rad) of the last state; None before the first."""
         return None
+
+    def pose_ned(self):
+        """:meth:`_pose_ned`, computed once per state (each physics step's state is a new
+        object; the streams of one step share it)."""
+        s = self.control.state
+        if s is not self._pose_of:
+            self._pose = self._pose_ned()
+            self._pose_of = s
+        return self._pose
 
     def _home_global(self) -> tuple[float, float, float]:
         """Home's latitude, longitude [deg] and altitude [m AMSL]."""
@@ -293,13 +365,13 @@ class MavlinkVehicle:
         [1e-7 deg], alt [mm AMSL], relative_alt [mm above home], vx/vy/vz [cm/s NED], hdg
         [cdeg, 0..359.99]. PX4 truncates lat/lon to integers; they are rounded here, which
         halves the quantisation (1e-7 deg of latitude is 1.1 cm)."""
-        pose = self._pose_ned()
+        pose = self.pose_ned()
         if pose is None or self.gps_satellites() < 4:
             return None  # no global position without a GPS fix (EKF2 has no other source here)
         (n, e, d), (vn, ve, vd), yaw = pose
         lat, lon, alt = self.origin.to_global_floats(n, e, d)
         home_d = float(self.control.home_ned[2])
-        return mavlink2.MAVLink_global_position_int_message(
+        return (
             self.time_boot_ms,
             int(round(lat * 1e7)),
             int(round(lon * 1e7)),
@@ -322,7 +394,7 @@ class MavlinkVehicle:
             q = [math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)]
         else:
             q = [math.nan] * 4
-        return mavlink2.MAVLink_home_position_message(
+        return (
             int(round(lat * 1e7)),
             int(round(lon * 1e7)),
             int(round(alt * 1000.0)),
@@ -348,7 +420,7 @@ class MavlinkVehicle:
     def gps_fix(self) -> bool:
         """A 3-D fix: SIM_GPS_USED (PX4 SITL's satellite count, default 10) at least 4, as
         SensorGpsSim.cpp decides, and a state to take the position from."""
-        return self._pose_ned() is not None and self.gps_satellites() >= 4
+        return self.pose_ned() is not None and self.gps_satellites() >= 4
 
     def gps_satellites(self) -> int:
         return int(getattr(self.control.params, "SIM_GPS_USED", DEFAULT_SATELLITES))
@@ -491,13 +563,13 @@ class MavlinkVehicle:
         return self._set_mode(LAND, now), None
 
     def _cmd_request_message(self, cmd: Command, now: float) -> Answer:
-        builder = self.builders.get(message_name(int(cmd.param(1))))
-        if builder is None:
+        name = message_name(int(cmd.param(1)))
+        if name not in self.builders:
             return Result.DENIED, None
-        return Result.ACCEPTED, builder()
+        return Result.ACCEPTED, self.build(name)
 
     def _cmd_request_capabilities(self, cmd: Command, now: float) -> Answer:
-        return Result.ACCEPTED, self._msg_AUTOPILOT_VERSION()
+        return Result.ACCEPTED, self.build("AUTOPILOT_VERSION")
 
     def _streams_of(self, cmd: Command) -> StreamScheduler:
         """The stream rates of the link ``cmd`` came on (the first link's if none)."""

@@ -16,6 +16,11 @@ out of the dialect's own class tables (``ordered_fieldnames``, ``orders``, ``len
   ``total_*_sent`` counters left as pymavlink leaves them. A signing link
   (``mav.signing.sign_outgoing``), a ``send_callback``, or a message class of anyone else's goes
   through pymavlink unchanged.
+- :func:`send_fields` (= ``mav.send(cls(*fields))``): the same frame and counters straight from
+  the constructor's arguments, without the message object (the simulator's telemetry streams,
+  which need only the bytes): no ``MAVLink_message.__init__``, no ``_header``/``_msgbuf``
+  bookkeeping. A signing link, a ``send_callback`` or a class of anyone else's builds the message
+  and goes through :func:`send`.
 - :func:`parse_datagram`: the messages pymavlink would give for one UDP datagram (same classes,
   same ``__dict__`` in the same order, ``_msgbuf``, ``_payload`` (pymavlink's, from byte 6),
   header, ``_crc``), or None, the caller then parsing the datagram with pymavlink. Only a
@@ -28,6 +33,7 @@ out of the dialect's own class tables (``ordered_fieldnames``, ``orders``, ``len
 
 from __future__ import annotations
 
+import inspect
 import os
 import struct
 
@@ -36,7 +42,7 @@ from fastcrc.crc16 import mcrf4xx
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
-__all__ = ["pack", "parse_datagram", "send"]
+__all__ = ["pack", "parse_datagram", "send", "send_fields"]
 
 _new = object.__new__
 _Header = mavlink2.MAVLink_header
@@ -84,6 +90,32 @@ def _compile_encoder(cls):
             args.append(f"m.{name}")
     src = f"lambda m: _pack({', '.join(args)})"
     return eval(src, {"_pack": cls.unpacker.pack})  # noqa: S307 - source built from the dialect
+
+
+def _compile_field_encoder(cls):
+    """``payload(*args)``: the payload ``cls(*args)`` packs to, from the constructor's own
+    arguments (its parameter names and defaults, so an omitted extension field packs as its
+    default), in wire order with the class' ``unpacker``: a char array as given (the
+    constructor keeps it as ``_<name>_raw``, which ``pack`` packs), each array element indexed."""
+    chars = _char_fields(cls)
+    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+    scope = {"_pack": cls.unpacker.pack}
+    heads = []
+    for i, prm in enumerate(params):
+        if prm.default is prm.empty:
+            heads.append(prm.name)
+        else:
+            scope[f"_default{i}"] = prm.default
+            heads.append(f"{prm.name}=_default{i}")
+    args = []
+    for name, alen in zip(cls.ordered_fieldnames, cls.array_lengths, strict=True):
+        if alen and name not in chars:
+            args.extend(f"{name}[{i}]" for i in range(alen))
+        else:
+            args.append(name)
+    src = f"def payload({', '.join(heads)}):\n    return _pack({', '.join(args)})"
+    exec(src, scope)  # noqa: S102 - source built from the dialect's class tables
+    return scope["payload"]
 
 
 def _compile_decoder(cls):
@@ -158,6 +190,23 @@ class _Encoders(dict):
         return entry
 
 
+class _FieldEncoders(dict):
+    """message class -> (payload function of the constructor's arguments, 3 msgid bytes,
+    crc_extra byte), compiled on first use; None for a class that is not exactly one of the
+    dialect's (it is built and packed by its own code)."""
+
+    def __missing__(self, cls):
+        entry = None
+        if mavlink2.mavlink_map.get(getattr(cls, "id", None)) is cls:
+            entry = (
+                _compile_field_encoder(cls),
+                cls.id.to_bytes(3, "little"),
+                bytes((cls.crc_extra,)),
+            )
+        self[cls] = entry
+        return entry
+
+
 class _Decoders(dict):
     """message id -> (crc_extra byte, unpacker, size, build), compiled on first use; None for an
     id the dialect does not know (pymavlink makes it a MAVLink_unknown)."""
@@ -173,6 +222,7 @@ class _Decoders(dict):
 
 
 _ENCODERS = _Encoders()
+_FIELD_ENCODERS = _FieldEncoders()
 _DECODERS = _Decoders()
 
 
@@ -212,6 +262,28 @@ def send(mav, msg) -> None:
     mav.seq = (mav.seq + 1) % 256
     mav.total_packets_sent += 1
     mav.total_bytes_sent += len(buf)
+
+
+def send_fields(mav, cls, fields) -> None:
+    """``mav.send(cls(*fields))`` without building the message: the same frame (MAVLink 2
+    truncation, seq, srcSystem, srcComponent, CRC) handed to ``mav.file.write``, the same
+    counters; ``fields`` are the constructor's arguments (trailing extension fields may be left
+    out). A value that cannot be packed raises as pymavlink's ``pack`` raises, before anything
+    is written or counted."""
+    enc = _FIELD_ENCODERS[cls]
+    if enc is None or mav.send_callback is not None or mav.signing.sign_outgoing:
+        send(mav, cls(*fields))
+        return
+    payload_of, id_bytes, extra = enc
+    payload = payload_of(*fields)
+    p = payload.rstrip(b"\x00") or payload[:1]
+    seq = mav.seq
+    body = _H6.pack(len(p), 0, 0, seq, mav.srcSystem, mav.srcComponent) + id_bytes + p
+    frame = _MAGIC + body + _CRC.pack(mcrf4xx(extra, mcrf4xx(body)))
+    mav.file.write(frame)
+    mav.seq = (seq + 1) % 256
+    mav.total_packets_sent += 1
+    mav.total_bytes_sent += len(frame)
 
 
 def parse_datagram(mav, data: bytes) -> list | None:

@@ -25,11 +25,14 @@ from tetherkite.common import mavlink_codec
 from tetherkite.common.endpoint import LOOPBACK, MavlinkEndpoint, parse_url
 from tetherkite.common.transport import UDP
 
+_STAMP = struct.Struct(">Q").pack
+
 
 class TlogWriter:
     """Writes MAVLink frames as a .tlog: per frame an 8-byte big-endian µs timestamp, then bytes.
 
-    This is the format MAVProxy, MAVExplorer and QGroundControl read and write.
+    This is the format MAVProxy, MAVExplorer and QGroundControl read and write. The frames of
+    one datagram (:meth:`write_frames`) share its arrival time and go in one write.
     """
 
     def __init__(self, path: str | os.PathLike[str]):
@@ -37,9 +40,19 @@ class TlogWriter:
         self._lock = threading.Lock()
 
     def write(self, frame: bytes, when: float | None = None) -> None:
-        stamp = int((time.time() if when is None else when) * 1e6)
+        stamp = _STAMP(int((time.time() if when is None else when) * 1e6))
         with self._lock:
-            self._file.write(struct.pack(">Q", stamp) + frame)
+            self._file.write(stamp + frame)
+
+    def write_frames(self, frames: list, when: float | None = None) -> None:
+        """``frames`` (bytes or bytearrays), each stamped with ``when`` (now if None)."""
+        if not frames:
+            return
+        stamp = _STAMP(int((time.time() if when is None else when) * 1e6))
+        # stamp f0 stamp f1 ... : join puts the stamp before every frame but the first
+        data = stamp + stamp.join(frames)
+        with self._lock:
+            self._file.write(data)
 
     def close(self) -> None:
         with self._lock:
@@ -114,8 +127,7 @@ class MavLink(MavlinkEndpoint):
                 self.peer, self._peer_heard = addr, now
                 self.received += len(msgs)
                 if self.tlog is not None:
-                    for m in msgs:
-                        self.tlog.write(m.get_msgbuf())
+                    self.tlog.write_frames([m.get_msgbuf() for m in msgs])
                 out.extend(msgs)
 
     def send(self, msg: mavlink.MAVLink_message) -> None:

@@ -226,12 +226,71 @@ def test_an_unpackable_value_raises_as_pymavlink_and_leaves_message_and_link_alo
         mavlink_codec.pack(short, ours_mav)
 
 
+@pytest.mark.parametrize("cls", MESSAGE_CLASSES, ids=lambda c: c.msgname)
+def test_send_fields_writes_mav_sends_frames_without_the_message_object(cls):
+    rng = random.Random(cls.id + 1)
+    ref, ours = _mav(3, 4, 254), _mav(3, 4, 254)
+    for profile in PROFILES * 2:  # past a sequence wrap; extension fields left out too
+        args = _args(rng, cls, profile)
+        ref.send(cls(*args))
+        mavlink_codec.send_fields(ours, cls, args)
+    assert ours.file.frames == ref.file.frames
+    assert all(type(f) is bytes for f in ours.file.frames)
+    assert (ours.seq, ours.total_packets_sent, ours.total_bytes_sent) == (
+        ref.seq,
+        ref.total_packets_sent,
+        ref.total_bytes_sent,
+    )
+
+
+def test_send_fields_on_a_signing_link_or_with_a_callback_sends_pymavlinks_frames():
+    key = bytes(range(32))
+    ref, ours = _mav(1, 1), _mav(1, 1)
+    for mav in (ref, ours):
+        s = mav.signing
+        s.secret_key, s.sign_outgoing, s.link_id, s.timestamp = key, True, 3, 123456789
+    for i in range(3):
+        fields = (i, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
+        ref.send(mavlink2.MAVLink_attitude_message(*fields))
+        mavlink_codec.send_fields(ours, mavlink2.MAVLink_attitude_message, fields)
+    assert ours.file.frames == ref.file.frames and ours.signing.timestamp == 123456792
+    seen = []
+    cb = _mav()
+    cb.set_send_callback(lambda m: seen.append(m))
+    mavlink_codec.send_fields(cb, mavlink2.MAVLink_heartbeat_message, (2, 12, 0, 0, 3, 3))
+    assert [m.get_type() for m in seen] == ["HEARTBEAT"] and len(cb.file.frames) == 1
+    assert seen[0].get_msgbuf() == cb.file.frames[0]
+
+
+def test_send_fields_raises_as_pymavlink_and_leaves_the_link_alone():
+    mav = _mav()
+    with pytest.raises(OverflowError):  # beyond float32
+        mavlink_codec.send_fields(mav, mavlink2.MAVLink_attitude_message, (1, 1e39, 0, 0, 0, 0, 0))
+    with pytest.raises(struct.error):  # beyond uint32
+        mavlink_codec.send_fields(mav, mavlink2.MAVLink_system_time_message, (0, 2**32))
+    with pytest.raises(IndexError):  # a short array fails as pymavlink's indexing fails
+        mavlink_codec.send_fields(
+            mav, mavlink2.MAVLink_attitude_quaternion_message, (1, 1, 0, 0, 0, 0, 0, 0, [0.0])
+        )
+    with pytest.raises(TypeError):  # a missing argument, as the constructor refuses it
+        mavlink_codec.send_fields(mav, mavlink2.MAVLink_attitude_message, (1, 0.0))
+    assert (mav.seq, mav.total_packets_sent, mav.total_bytes_sent, mav.file.frames) == (
+        0,
+        0,
+        0,
+        [],
+    )
+
+
 def test_a_message_class_of_someone_elses_goes_through_its_own_pack():
     class Custom(mavlink2.MAVLink_heartbeat_message):
         def pack(self, mav, force_mavlink1=False):
             return b"custom"
 
     assert mavlink_codec.pack(Custom(2, 12, 0, 0, 3, 3), _mav()) == b"custom"
+    mav = _mav()
+    mavlink_codec.send_fields(mav, Custom, (2, 12, 0, 0, 3, 3))
+    assert mav.file.frames == [b"custom"] and mav.seq == 1
 
 
 # -- decoding clean datagrams ----------------------------------------------------------------------

@@ -113,3 +113,54 @@ def test_each_frame_the_client_sends_has_the_next_sequence_number():
     finally:
         link.close()
         sock.close()
+
+
+def _tlog_records(path) -> list[tuple[int, bytes]]:
+    """(stamp [us], frame) of each record of a .tlog (8-byte big-endian stamp, MAVLink 2 frame)."""
+    data, i, out = path.read_bytes(), 0, []
+    while i < len(data):
+        stamp = int.from_bytes(data[i : i + 8], "big")
+        i += 8
+        n = 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
+        out.append((stamp, data[i : i + n]))
+        i += n
+    return out
+
+
+def test_the_tlog_holds_each_good_frame_stamped_sent_and_received(tmp_path):
+    """Every frame of a datagram is logged (garbage between them is not), each with the
+    datagram's arrival time; a sent frame with its own; and mavutil reads the file back."""
+    from pymavlink import mavutil
+
+    from tetherkite.mission.link import TlogWriter
+
+    tlog = TlogWriter(tmp_path / "t.tlog")
+    link = MavLink("udpin:127.0.0.1:0", tlog=tlog)
+    mav, sock = _vehicle()
+    try:
+        frames = [
+            mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(mav),
+            mavlink.MAVLink_system_time_message(5, 6).pack(mav),
+            mavlink.MAVLink_attitude_message(7, 0.1, 0.2, 0.3, 0, 0, 0).pack(mav),
+        ]
+        before = time.time()
+        got = _exchange(link, sock, frames[0] + b"\x00garbage" + frames[1] + frames[2])
+        assert got == ["HEARTBEAT", "SYSTEM_TIME", "ATTITUDE"]
+        assert _exchange(link, sock, b"\xfd\x01garbage only") == []
+        sent = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
+        link.send(sent)
+        after = time.time()
+    finally:
+        sock.close()
+        link.close()
+        tlog.close()
+    records = _tlog_records(tmp_path / "t.tlog")
+    assert [f for _, f in records] == [*frames, bytes(sent.get_msgbuf())]
+    stamps = [s for s, _ in records]
+    assert stamps[0] == stamps[1] == stamps[2] <= stamps[3]
+    assert int(before * 1e6) <= stamps[0] and stamps[3] <= int(after * 1e6)
+    log = mavutil.mavlink_connection(str(tmp_path / "t.tlog"))
+    types = []
+    while (m := log.recv_match()) is not None:
+        types.append(m.get_type())
+    assert types == ["HEARTBEAT", "SYSTEM_TIME", "ATTITUDE", "HEARTBEAT"]
