@@ -172,7 +172,11 @@ class Commander:
     def update(self, now: float) -> list[str]:
         """Time-driven transitions; returns event texts (for STATUSTEXT)."""
         events: list[str] = []
-        if self.mode == OFFBOARD and self.offboard.age(now) > self.params.COM_OF_LOSS_T:
+        # identity first: the mode is the OFFBOARD constant itself almost always (a frozen
+        # dataclass's __eq__ costs ~0.4 us, twice per physics step)
+        mode = self.mode
+        offboard = mode is OFFBOARD or mode == OFFBOARD
+        if offboard and self.offboard.age(now) > self.params.COM_OF_LOSS_T:
             self.failsafe = True
             action = self.params.failsafe if self.kind == "drone" else "hold"
             if action == "descend":

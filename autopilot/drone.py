@@ -376,7 +376,8 @@ class DroneControl(VehicleControl):
         old = self.commander.mode
         for text in self.commander.update(now):
             self.notices.append(Notice(text, Severity.CRITICAL))
-        if self.commander.mode != old:
+        mode = self.commander.mode
+        if mode is not old and mode != old:  # identity first: per physics step
             self._tethered = True  # a failsafe: the tethered loops (module docstring)
             self._enter(self.commander.mode)
             if not self.commander.armed:
@@ -471,8 +472,9 @@ class DroneControl(VehicleControl):
         eta = self.eta
         mode = self.commander.mode
         sp = self.setpoint
-        trajectory = mode == OFFBOARD and self._offboard_is_trajectory()
-        if mode == OFFBOARD and sp is not None and not trajectory:
+        offboard = mode is OFFBOARD or mode == OFFBOARD  # identity first: per physics step
+        trajectory = offboard and self._offboard_is_trajectory()
+        if offboard and sp is not None and not trajectory:
             tgt = self._offboard_target(sp, eta, dt)
             if sp.thrust is not None:
                 self.collective = sp.thrust * phys.max_thrust

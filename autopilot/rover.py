@@ -114,7 +114,11 @@ class RoverControl(VehicleControl):
 
     def brake(self) -> bool:
         """True when the wheels should be held (disarmed or not driving)."""
-        return not (self.commander.armed and self.commander.mode == OFFBOARD)
+        c = self.commander
+        if not c.armed:
+            return True
+        mode = c.mode
+        return not (mode is OFFBOARD or mode == OFFBOARD)  # identity first: per physics step
 
     def control(self, dt: float) -> tuple[float, float]:
         """Wheel speeds (left, right) [rad/s] (runs at the physics rate)."""

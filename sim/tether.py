@@ -352,9 +352,8 @@ class Tether:
         if min([j[2] for j in self.joints]) > self._contact_depth:
             return _NO_CONTACT
         contact: dict[int, tuple[float, float, float]] = {}
-        for cp in p.getContactPoints(
-            bodyA=self.ground_id, bodyB=self.body, physicsClientId=self.cid
-        ):
+        # positional (keywords parse slower); -2: any link of either body
+        for cp in _contacts(self.ground_id, self.body, -2, -2, self.cid):
             # the plane is body A: the force on the link (body B) is minus the one on A
             n, fn = cp[7], cp[9]
             l1, f1, l2, f2 = cp[11], cp[10], cp[13], cp[12]
@@ -429,5 +428,6 @@ _NO_CONTACT: dict = {}
 _base_pose = p.getBasePositionAndOrientation
 _base_velocity = p.getBaseVelocity
 _link_states = p.getLinkStates
+_contacts = p.getContactPoints
 _apply_force = p.applyExternalForce
 _WORLD_FRAME = p.WORLD_FRAME

@@ -51,6 +51,8 @@ _base_pose = p.getBasePositionAndOrientation
 _base_velocity = p.getBaseVelocity
 _step_simulation = p.stepSimulation
 _LINK_FRAME, _WORLD_FRAME = p.LINK_FRAME, p.WORLD_FRAME
+_motor, _VELOCITY_CONTROL = p.setJointMotorControl2, p.VELOCITY_CONTROL
+_contacts = p.getContactPoints  # positional (pybullet's keywords parse slower)
 _chain = itertools.chain.from_iterable
 _new = object.__new__
 
@@ -303,13 +305,17 @@ class World:
             return
         self._wheels_applied = wanted
         rp = self.params.rover
-        for joint, target in zip((LEFT_WHEEL, RIGHT_WHEEL), self._wheel_targets, strict=True):
-            p.setJointMotorControl2(
-                self.rover_id, joint, p.VELOCITY_CONTROL,
-                targetVelocity=0.0 if self._brake else target,
-                force=rp.brake_torque if self._brake else rp.max_wheel_torque,
-                physicsClientId=self.cid,
-            )  # fmt: skip
+        if self._brake:
+            left = right = 0.0
+            force = rp.brake_torque
+        else:
+            (left, right), force = self._wheel_targets, rp.max_wheel_torque
+        # positional: pybullet parses keywords ~0.5 us slower a call; targetPosition,
+        # positionGain and maxVelocity are its defaults (unused by VELOCITY_CONTROL), velocityGain
+        # its default 1.0
+        rover, cid = self.rover_id, self.cid
+        _motor(rover, LEFT_WHEEL, _VELOCITY_CONTROL, 0.0, left, force, 0.1, 1.0, -1.0, cid)
+        _motor(rover, RIGHT_WHEEL, _VELOCITY_CONTROL, 0.0, right, force, 0.1, 1.0, -1.0, cid)
 
     # -- stepping -------------------------------------------------------------------------
     def _body_point(self, body: int, local) -> tuple[tuple, tuple, tuple]:
@@ -428,7 +434,7 @@ class World:
         contact = False
         if vehicles[4][2] <= self._drone_reach:
             contact = bool(
-                p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=self.cid)
+                _contacts(self.drone_id, self.ground_id, -2, -2, self.cid)  # -2: any link
             )
         tether = self.tether
         # everything the snapshot is built from, as it is now (the tuples and lists are replaced,
