@@ -249,17 +249,21 @@ class FuzzyController(_Base):
             theta_eq, roll, thrust = self.wind_equilibrium(to_heading(wind_w, psi))
         in1p, in2p = f_h[0] - self._T_eq_hx, df_h[0]
         in1y, in2y = -f_h[1], -df_h[1]
-        theta_f = self.pitch_fz.evaluate(in1p, in2p)
-        psi_f = self.yaw_fz.evaluate(in1y, in2y)
         expl = None
         if self.cfg.explain:
-            # computed when read (the run log: after the tick), from the same numbers
+            # the memberships, firings and cuts the outputs come from, kept for the explanation,
+            # which is built when read (the run log: after the tick)
+            theta_f, parts_p = self.pitch_fz.evaluate_parts(in1p, in2p)
+            psi_f, parts_y = self.yaw_fz.evaluate_parts(in1y, in2y)
             expl = TickExplanation(
                 {
-                    "pitch": (self.pitch_fz, (in1p, in2p), theta_f),
-                    "yaw": (self.yaw_fz, (in1y, in2y), psi_f),
+                    "pitch": (self.pitch_fz, (in1p, in2p), theta_f, parts_p),
+                    "yaw": (self.yaw_fz, (in1y, in2y), psi_f, parts_y),
                 }
             )
+        else:
+            theta_f = self.pitch_fz.evaluate(in1p, in2p)
+            psi_f = self.yaw_fz.evaluate(in1y, in2y)
         yaw, yaw_rate = self._yaw(psi, psi_f)
         cmd = AttitudeCommand(
             roll=roll,

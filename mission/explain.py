@@ -249,14 +249,17 @@ class TickExplanation(Mapping):
 
     __slots__ = ("_axes", "_dict", "top")
 
-    def __init__(self, axes: dict[str, tuple[CompiledFuzzy, tuple[float, float], float]], top=3):
+    def __init__(self, axes: dict[str, tuple], top=3):
+        """``axes``: per axis (compiled system, raw inputs, crisp output[, its ``parts``])."""
         self._axes = axes
         self._dict: dict | None = None
         self.top = top
 
     def _parts(self, name: str):
-        compiled, (x1, x2), output = self._axes[name]
-        _, _, mu1, mu2, firing, cuts = compiled.parts(x1, x2)
+        axis = self._axes[name]
+        compiled, (x1, x2), output = axis[:3]
+        # the parts the controller already has (``CompiledFuzzy.evaluate_parts``), else computed
+        _, _, mu1, mu2, firing, cuts = axis[3] if len(axis) > 3 else compiled.parts(x1, x2)
         return compiled, (x1, x2), mu1, mu2, firing, cuts, output
 
     def _built(self) -> dict:

@@ -167,7 +167,18 @@ class CompiledFuzzy:
         b = min(max(float(x2), self._lo2), self._hi2)
         if not (math.isfinite(a) and math.isfinite(b)):
             raise ValueError(f"{self.name}: inputs must be finite, got ({x1}, {x2})")
-        return self._scalar.centroid(self._scalar.fast_cuts(a, b))
+        sp = self._scalar
+        return sp.centroid_list(sp.fast_cut_list(a, b))
+
+    def evaluate_parts(self, x1: float, x2: float) -> tuple[float, tuple]:
+        """(:meth:`evaluate`'s output, :meth:`parts`) from one pass: the explanation's
+        memberships, firings and cuts are those the output is computed from."""
+        p = self.parts(x1, x2)
+        sp = self._scalar
+        if not (sp.unimodal and sp.plain_parts):
+            return self.evaluate(x1, x2), p
+        # parts' cuts (max of each term's firings, all >= 0: no NaN, no -0.0) are fast_cuts'
+        return sp.centroid_list(list(map(p[5].__getitem__, sp.used_list))), p
 
     def evaluate_full(self, x1: float, x2: float) -> FuzzyResult:
         """One evaluation keeping memberships, rule firings and cuts for explanations."""
@@ -281,6 +292,12 @@ class _ScalarPath:
                 self.unimodal = False
             # falling flank reversed so both are non-decreasing lists for bisect
             self.flanks.append((rising.tolist(), falling[::-1].tolist(), p, row.tolist()))
+        # the same with each MF's differences (np.diff: the same subtractions as row[i+1] - row[i])
+        self.flanks2 = [(*fl, dr) for fl, dr in zip(self.flanks, self.drows, strict=True)]
+        self.used_list = c.used_out.tolist()
+        # the clipped terms and their max, written in place at each tick
+        self._buf = np.empty_like(self.mfo)
+        self._agg = np.empty(self.mfo.shape[1])
 
     def memberships(self, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
         c = self.c
@@ -297,6 +314,10 @@ class _ScalarPath:
 
     def fast_cuts(self, a: float, b: float) -> np.ndarray:
         """The used output terms' cuts for clipped inputs, in plain floats (no firing kept)."""
+        return np.array(self.fast_cut_list(a, b))
+
+    def fast_cut_list(self, a: float, b: float) -> list[float]:
+        """:meth:`fast_cuts` as a list."""
         u1, u2 = self.u1_list, self.u2_list
         i = min(max(bisect_right(u1, a) - 1, 0), len(u1) - 2)
         j = min(max(bisect_right(u2, b) - 1, 0), len(u2) - 2)
@@ -309,7 +330,7 @@ class _ScalarPath:
             f *= w
             if f > cuts[k]:
                 cuts[k] = f
-        return np.array(cuts)
+        return cuts
 
     def _crossings(self, cut: list[float]) -> list[tuple[float, int]]:
         """(x, interval index) of every point where a term's sampled MF meets its cut."""
@@ -329,33 +350,47 @@ class _ScalarPath:
         return out
 
     def centroid(self, cut: np.ndarray) -> float:
-        c, mfo = self.c, self.mfo
-        ccol = cut[:, None]
-        agg = np.fmin(mfo, ccol).max(axis=0)
+        return self.centroid_list(cut.tolist())
+
+    def centroid_list(self, cuts: list[float]) -> float:
+        """The centroid for the used terms' cuts (plain floats): :meth:`_crossings` and the
+        interval re-sums inlined, the clipped set in preallocated arrays."""
+        mfo, buf, agg = self.mfo, self._buf, self._agg
+        np.fmin(mfo, np.array(cuts).reshape(-1, 1), out=buf)
+        buf.max(axis=0, out=agg)
         # twice the area and twice the moment of the trapezoids are linear in agg
         total, moment = float(agg @ self.w_area), float(agg @ self.w_moment)
-        cuts = cut.tolist()
-        cross = self._crossings(cuts)
-        if cross:
-            uo, rows, drows, du = self.uo_list, self.rows, self.drows, self.du_list
-            by_interval: dict[int, list[tuple[float, float]]] = {}
-            for x, i in cross:
+        uo, du, m1 = self.uo_list, self.du_list, len(self.uo_list) - 1
+        by_interval: dict[int, list[tuple[float, float]]] | None = None
+        for y, (rising, rev_falling, p, row, drow) in zip(cuts, self.flanks2, strict=True):
+            # first index with mf >= y (mf > 0 for a zero cut) on the rising flank
+            r = bisect_right(rising, y) if y == 0.0 else bisect_left(rising, y)
+            if r > p:
+                continue  # the cut lies above the sampled peak: no crossing
+            # last index with mf >= y on the falling flank = count of such points - 1
+            q = bisect_right(rev_falling, y) if y == 0.0 else bisect_left(rev_falling, y)
+            f = p + (len(rev_falling) - q) - 1
+            for i in ((r - 1,) if r > 0 else ()) + ((f,) if f < m1 else ()):
+                x = uo[i] + (y - row[i]) * du[i] / drow[i]
                 # the aggregated set at x, each term's MF interpolated on its samples
                 t = (x - uo[i]) / du[i]
                 v = 0.0
-                for ck, r, dr in zip(cuts, rows, drows):  # noqa: B905 (equal by construction)
-                    m = r[i] + t * dr[i]
-                    if m > ck:
-                        m = ck
-                    if m > v:
-                        v = m
-                if i in by_interval:
+                for ck, rr, dr in zip(cuts, self.rows, self.drows):  # noqa: B905 (equal)
+                    mm = rr[i] + t * dr[i]
+                    if mm > ck:
+                        mm = ck
+                    if mm > v:
+                        v = mm
+                if by_interval is None:
+                    by_interval = {i: [(x, v)]}
+                elif i in by_interval:
                     by_interval[i].append((x, v))
                 else:
                     by_interval[i] = [(x, v)]
-            aggl = agg.tolist()
+        if by_interval is not None:
+            item = agg.item  # two samples an interval, not 200 floats of .tolist()
             for i, pts in by_interval.items():
-                xa, ya, yb = uo[i], aggl[i], aggl[i + 1]
+                xa, ya, yb = uo[i], item(i), item(i + 1)
                 d = du[i]
                 total -= d * (ya + yb)
                 moment -= d * d * (yb + 0.5 * ya) / 1.5 + xa * d * (ya + yb)
@@ -369,7 +404,7 @@ class _ScalarPath:
                     moment += d * d * (yb + 0.5 * ya) / 1.5 + xa * ar
                     xa, ya = xb, yb
         if total <= 0.0:
-            raise ValueError(f"{c.name}: every output term has zero activation")
+            raise ValueError(f"{self.c.name}: every output term has zero activation")
         return moment / total
 
 
