@@ -77,15 +77,23 @@ def batch_datagrams(frames: Iterable[bytes], limit: int = MAX_BATCH_DATAGRAM) ->
     """``frames`` joined in order into as few datagrams as fit under ``limit`` bytes (a frame
     longer than that goes alone). MAVLink over UDP may carry several frames in one datagram:
     every parser reads a byte stream."""
+    frames = frames if isinstance(frames, (list, tuple)) else list(frames)
+    data = b"".join(frames)
+    if len(data) <= limit:  # a tick's telemetry on one link: one datagram, one join
+        return [data] if data else []
     out: list[bytes] = []
-    buf = b""
+    group: list[bytes] = []
+    size = 0
     for frame in frames:
-        if buf and len(buf) + len(frame) > limit:
-            out.append(buf)
-            buf = b""
-        buf += frame
-    if buf:
-        out.append(buf)
+        n = len(frame)
+        if size and size + n > limit:
+            out.append(b"".join(group))
+            group = []
+            size = 0
+        group.append(frame)
+        size += n
+    if size:
+        out.append(b"".join(group))
     return out
 
 
@@ -169,6 +177,27 @@ class MavlinkEndpoint:
         msgs = parse_datagram(self.mav, data)
         if msgs is not None:
             return msgs
+        return self._parse_pymavlink(data)
+
+    def parse_frames(self, data: bytes, wanted) -> tuple[list[mavlink2.MAVLink_message], list]:
+        """(the good messages of one datagram whose ids are in ``wanted``, the frames of all its
+        good messages): what :meth:`parse` returns, filtered for a reader that looks at those
+        ids only (all when None), and the bytes each good message's ``get_msgbuf()`` holds, for a
+        log. Counted
+        exactly as :meth:`parse` counts (the messages not wanted are never built on the fast
+        path: tetherkite.common.mavlink_codec.parse_datagram)."""
+        frames: list = []
+        msgs = parse_datagram(self.mav, data, wanted, frames)
+        if msgs is not None:
+            return msgs, frames
+        good = self._parse_pymavlink(data)
+        frames = [m.get_msgbuf() for m in good]
+        if wanted is not None:
+            good = [m for m in good if m.get_msgId() in wanted]
+        return good, frames
+
+    def _parse_pymavlink(self, data: bytes) -> list[mavlink2.MAVLink_message]:
+        """:meth:`parse` by pymavlink, from a clean parser state, bad data counted."""
         _reset_parser(self.mav)
         try:
             msgs = self.mav.parse_buffer(data) or []

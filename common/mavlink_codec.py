@@ -286,14 +286,21 @@ def send_fields(mav, cls, fields) -> None:
     mav.total_bytes_sent += len(frame)
 
 
-def parse_datagram(mav, data: bytes) -> list | None:
+def parse_datagram(mav, data: bytes, wanted=None, frames: list | None = None) -> list | None:
     """The messages of one datagram made only of clean unsigned MAVLink 2 frames, as ``mav``'s
     pymavlink parser (reset, robust) would return them, its receive counters moved on likewise;
-    None for any other datagram, leaving ``mav`` untouched for pymavlink to parse it."""
+    None for any other datagram, leaving ``mav`` untouched for pymavlink to parse it.
+
+    With ``wanted`` (a set of message ids) only those messages are built: a frame of any other
+    id is still checked (CRC, length) and counted, but no reader of this link looks at it, so
+    it costs no message object. With ``frames`` each frame's bytes (what the message's
+    ``get_msgbuf()`` holds, built or not) are appended to it, in order; on None it may hold a
+    prefix of the datagram's frames, to be discarded."""
     if mav.signing.secret_key is not None or mav.callback is not None or _IGNORE_CRC:
         return None
     n = len(data)
     pos = 0
+    count = 0
     out = []
     decoders = _DECODERS
     while pos < n:
@@ -311,6 +318,12 @@ def parse_datagram(mav, data: bytes) -> list | None:
         crc = data[end - 2] | data[end - 1] << 8
         if mcrf4xx(extra, mcrf4xx(data[pos + 1 : end - 2])) != crc:
             return None
+        count += 1
+        if frames is not None:
+            frames.append(data[pos:end])
+        if wanted is not None and msg_id not in wanted:
+            pos = end
+            continue
         if mlen >= size:
             t = unpacker.unpack_from(data, pos + 10)
         else:  # a truncated payload: its trailing zeros (and extension fields) restored
@@ -319,5 +332,5 @@ def parse_datagram(mav, data: bytes) -> list | None:
         out.append(build(t, h, bytearray(data[pos:end]), crc))
         pos = end
     mav.total_bytes_received += n
-    mav.total_packets_received += len(out)
+    mav.total_packets_received += count
     return out

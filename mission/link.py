@@ -103,7 +103,11 @@ class MavLink(MavlinkEndpoint):
         """Wall seconds since the peer's last valid frame (inf before the first)."""
         return time.monotonic() - self._peer_heard
 
-    def poll(self) -> list[mavlink.MAVLink_message]:
+    def poll(self, wanted=None) -> list[mavlink.MAVLink_message]:
+        """The good messages of every datagram waiting (only those whose ids are in ``wanted``
+        when given: a reader that looks at a few types never pays for the others). Every good
+        frame, wanted or not, is counted in ``received``, makes its sender the peer and goes
+        to the tlog as it arrived."""
         out: list[mavlink.MAVLink_message] = []
         while True:
             try:
@@ -122,12 +126,12 @@ class MavLink(MavlinkEndpoint):
             ):
                 self.foreign += 1
                 continue
-            msgs = self.parse(data)
-            if msgs:
+            msgs, frames = self.parse_frames(data, wanted)
+            if frames:
                 self.peer, self._peer_heard = addr, now
-                self.received += len(msgs)
+                self.received += len(frames)
                 if self.tlog is not None:
-                    self.tlog.write_frames([m.get_msgbuf() for m in msgs])
+                    self.tlog.write_frames(frames)
                 out.extend(msgs)
 
     def send(self, msg: mavlink.MAVLink_message) -> None:

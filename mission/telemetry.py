@@ -23,6 +23,21 @@ ACKS_KEPT = 16
 STATUSTEXT_KEPT = 64
 
 
+#: the messages :meth:`VehicleState.handle` folds in (any other leaves the state as it was)
+HANDLED = (
+    "HEARTBEAT",
+    "ATTITUDE",
+    "LOCAL_POSITION_NED",
+    "DEBUG_VECT",
+    "SYSTEM_TIME",
+    "PARAM_VALUE",
+    "COMMAND_ACK",
+    "STATUSTEXT",
+)
+#: their message ids, for a link that builds only the messages its reader looks at
+HANDLED_IDS = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{kind}") for kind in HANDLED)
+
+
 @dataclass
 class LoadCellSample:
     """One raw DEBUG_VECT "TETHER" sample: sim/vehicle time (s) and force on the rover, NED (N)."""

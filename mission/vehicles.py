@@ -35,7 +35,7 @@ from tetherkite.mission.commands import CommandQueue
 from tetherkite.mission.config import MissionConfig
 from tetherkite.mission.errors import MissionError
 from tetherkite.mission.link import MavLink
-from tetherkite.mission.telemetry import VehicleState
+from tetherkite.mission.telemetry import HANDLED_IDS, VehicleState
 
 NAMES = ("drone", "rover")
 #: kilogram-force [N]: WINCH_STATUS.tension is in kg
@@ -44,6 +44,10 @@ G0 = 9.80665
 #: is gone, as the rover reports a parted tether
 MAV_WINCH_STATUS_ABANDON_LINE = 1024
 PARTED_TEXT = "Tether parted"
+#: the message ids ``Vehicles._handle`` acts on: the vehicle state's, and the winch's
+#: WINCH_STATUS and STATUSTEXT; the links build no other message (GLOBAL_POSITION_INT, VFR_HUD,
+#: SYS_STATUS, ... still reach the tlog and the counters)
+READ_IDS = HANDLED_IDS | {mavlink.MAVLINK_MSG_ID_WINCH_STATUS, mavlink.MAVLINK_MSG_ID_STATUSTEXT}
 
 
 @dataclass
@@ -96,12 +100,14 @@ class Vehicles:
     def pump(self, timeout: float) -> None:
         """Wait up to `timeout` wall seconds for datagrams, then fold in everything waiting."""
         # timeout 0 reads every link anyway: no select (a memory link has nothing to wait on)
-        links = list(self.links.values())
-        ready = select.select(links, [], [], max(0.0, timeout))[0] if timeout != 0.0 else ()
+        ready = None
+        if timeout != 0.0:
+            ready = select.select(list(self.links.values()), [], [], max(0.0, timeout))[0]
+        handle = self._handle
         for name, link in self.links.items():
-            if link in ready or timeout == 0.0:
-                for msg in link.poll():
-                    self._handle(name, msg)
+            if ready is None or link in ready:
+                for msg in link.poll(READ_IDS):
+                    handle(name, msg)
 
     def _handle(self, name: str, msg) -> None:
         st = self.state[name]

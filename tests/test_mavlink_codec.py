@@ -427,3 +427,58 @@ def test_a_link_with_a_parser_callback_keeps_pymavlinks_parser():
     frame = mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(_mav())
     assert mavlink_codec.parse_datagram(mav, frame) is None and seen == []
     assert mavlink_codec.parse_datagram(_mav(), frame) is not None
+
+
+# -- a reader that looks at a few message ids --------------------------------------------------
+
+
+def test_wanted_ids_build_only_those_and_count_and_frame_every_message():
+    frames = _clean_frames(41, 1500)
+    rng = random.Random(42)
+    wanted = frozenset(c.id for c in MESSAGE_CLASSES if rng.random() < 0.3)
+    full_mav, lazy_mav = _mav(), _mav()
+    skipped = 0
+    for limit in (1, 300, 1400):
+        for data in batch_datagrams(frames, limit):
+            want = mavlink_codec.parse_datagram(full_mav, data)
+            got_frames: list = []
+            got = mavlink_codec.parse_datagram(lazy_mav, data, wanted, got_frames)
+            kept = [m for m in want if m.get_msgId() in wanted]
+            assert len(got) == len(kept)
+            assert all(_same_object(g, w) for g, w in zip(got, kept, strict=True))
+            # every frame, built or not, as its message's get_msgbuf() holds it
+            assert got_frames == [bytes(m.get_msgbuf()) for m in want]
+            assert all(type(f) is bytes for f in got_frames)
+            skipped += len(want) - len(kept)
+    assert skipped > 1000 and _counters(lazy_mav) == _counters(full_mav)
+
+
+@pytest.mark.parametrize("key", [None, bytes(range(32))], ids=["unsigned", "signed-link"])
+def test_parse_frames_of_hostile_datagrams_counts_as_parse_and_keeps_the_wanted(key):
+    def endpoint():
+        ep = _Endpoint("127.0.0.1", 0, 1, 1, signing_key=key, network=MemoryNetwork())
+        if key is not None:
+            ep.mav.signing.timestamp = 0
+        return ep
+
+    wanted = frozenset({0, 30, 32, 253, 250})  # what a ground client reads, say
+    full, lazy = endpoint(), endpoint()
+    try:
+        for data in _hostile_datagrams():
+            want = full.parse(data)
+            got, frames = lazy.parse_frames(data, wanted)
+            kept = [m for m in want if m.get_msgId() in wanted]
+            assert len(got) == len(kept) and lazy.bad_data == full.bad_data, data.hex()
+            assert all(_same_object(g, w) for g, w in zip(got, kept, strict=True)), data.hex()
+            assert [bytes(f) for f in frames] == [bytes(m.get_msgbuf()) for m in want]
+        assert _counters(lazy.mav) == _counters(full.mav) and full.bad_data > 1000
+        # no ids given: every message, as parse gives them
+        data = b"".join(_clean_frames(43, 20))
+        got, frames = lazy.parse_frames(data, None)
+        want = full.parse(data)
+        assert all(_same_object(g, w) for g, w in zip(got, want, strict=True))
+        # a signed link refuses unsigned frames
+        assert len(got) == len(frames) == len(want) == (20 if key is None else 0)
+    finally:
+        full.close()
+        lazy.close()
