@@ -50,6 +50,14 @@ def world_vector(v_ned: np.ndarray) -> np.ndarray:
     return frames.ned_to_enu(v) if np.all(np.isfinite(v)) else np.full(3, np.nan)
 
 
+def world_floats(x: float, y: float, z: float) -> np.ndarray:
+    """:func:`world_vector` of a NED vector held as three floats (``VehicleState.pos_xyz``):
+    the same bits, without the NED array in between."""
+    if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
+        return np.array(frames.swap_enu_ned(x, y, z))
+    return np.full(3, np.nan)
+
+
 def _finite(v: np.ndarray) -> bool:
     """All of a world_vector's components are finite (it has them all finite or all NaN)."""
     return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
@@ -57,7 +65,8 @@ def _finite(v: np.ndarray) -> bool:
 
 def paper_attitude(st: VehicleState) -> tuple[float, float, float]:
     """The vehicle's (φ, θ, ψ) of Eq. 3 from its MAVLink roll, pitch, yaw; NaN until reported."""
-    if not all(math.isfinite(a) for a in (st.roll, st.pitch, st.yaw)):
+    isfinite = math.isfinite
+    if not (isfinite(st.roll) and isfinite(st.pitch) and isfinite(st.yaw)):
         return (math.nan, math.nan, math.nan)
     return frames.attitude_paper_from_mavlink(st.roll, st.pitch, st.yaw)
 
@@ -102,8 +111,10 @@ class ControlStep:
 
     def absorb(self, samples: list[LoadCellSample]) -> None:
         """Feed the rover's load-cell samples (force on the rover, NED) to the Kalman filter."""
+        swap, update = frames.swap_enu_ned, self.estimator.update
         for sample in samples:
-            self.estimator.update(sample.t, world_vector(sample.force_ned))
+            # a sample's floats are finite (telemetry drops the rest): world_vector's swap
+            update(sample.t, swap(*sample.force_xyz))
 
     def step(
         self,
@@ -127,8 +138,8 @@ class ControlStep:
             self.follow_length(winch.length)
         dt = 1.0 / cfg.control_hz
         force, force_rate = self.estimator.estimate(t)
-        drone_pos, drone_vel = world_vector(drone.pos_ned), world_vector(drone.vel_ned)
-        rover_pos, rover_vel = world_vector(rover.pos_ned), world_vector(rover.vel_ned)
+        drone_pos, drone_vel = world_floats(*drone.pos_xyz), world_floats(*drone.vel_xyz)
+        rover_pos, rover_vel = world_floats(*rover.pos_xyz), world_floats(*rover.vel_xyz)
         roll, pitch, yaw = paper_attitude(drone)
         rover_yaw = paper_attitude(rover)[2]
 

@@ -90,15 +90,20 @@ class ForceEstimator:
         Returns False (and counts it in ``rejected``) for a sample older than the last one or
         with non-finite values; those are dropped rather than corrupting the filter.
         """
-        z = drone_force_from_loadcell(loadcell_force)
-        if z.shape != (3,):
-            raise ValueError(f"loadcell_force: expected 3 numbers (N, W frame), got {z.shape}")
-        z0, z1, z2 = z.tolist()  # math.isfinite on 3 floats: a numpy reduction costs more
+        lc = loadcell_force
+        if type(lc) is tuple and len(lc) == 3 and all(type(c) is float for c in lc):
+            # three floats (the control step's): F^m = -F_lc in plain floats, the same bits
+            z0, z1, z2 = -lc[0], -lc[1], -lc[2]
+        else:
+            z = drone_force_from_loadcell(lc)
+            if z.shape != (3,):
+                raise ValueError(f"loadcell_force: expected 3 numbers (N, W frame), got {z.shape}")
+            z0, z1, z2 = z.tolist()  # math.isfinite on 3 floats: a numpy reduction costs more
         if not (math.isfinite(t) and math.isfinite(z0) and math.isfinite(z1) and math.isfinite(z2)):
             self.rejected += 1
             return False
         if self.t_last is None:
-            self.x = np.array([[z[0]], [0.0], [z[1]], [0.0], [z[2]], [0.0]])
+            self.x = np.array([[z0], [0.0], [z1], [0.0], [z2], [0.0]])
             self.t_last = t
             self.samples += 1
             return True
@@ -114,7 +119,8 @@ class ForceEstimator:
             P = dot(dot(f, P), f.T) + q
         # update, P in the Joseph form: P = (I - K H) P (I - K H)' + K R K'
         # H only selects the forces: H x, P H' and H (P H') are those rows and columns (exact)
-        y = z.reshape(3, 1) - x[0::2]
+        x0, _, x2, _, x4, _ = x.ravel().tolist()
+        y = np.array([[z0 - x0], [z1 - x2], [z2 - x4]])  # z - H x, one subtraction each
         PHT = P[:, 0::2]
         S = PHT[0::2] + R
         s00, s01, s02, s10, s11, s12, s20, s21, s22 = S.ravel().tolist()
@@ -136,10 +142,11 @@ class ForceEstimator:
 
         Before the first sample both are zero (check ``ready``).
         """
-        x = self.x[:, 0]
-        force, rate = x[0::2].copy(), x[1::2].copy()
         if self.t_last is None:
             return np.zeros(3), np.zeros(3)
+        # per component in plain floats: each a product then a sum, as numpy's elementwise ops
+        f0, r0, f1, r1, f2, r2 = self.x.ravel().tolist()
         if t is not None and t > self.t_last:
-            force = force + rate * (t - self.t_last)
-        return force, rate
+            h = t - self.t_last
+            f0, f1, f2 = f0 + r0 * h, f1 + r1 * h, f2 + r2 * h
+        return np.array([f0, f1, f2]), np.array([r0, r1, r2])

@@ -32,9 +32,9 @@ class PathPoint:
 def desired(cfg: PathConfig, t: float) -> PathPoint:
     """p_i^d(t) and ṗ_i^d(t) for the configured path kind, t >= 0 from path start."""
     t = max(0.0, t)
-    start = np.asarray(cfg.start, dtype=float)
     if cfg.kind == "goal":
         return PathPoint(np.asarray(cfg.goal, dtype=float), np.zeros(2))
+    start = np.asarray(cfg.start, dtype=float)
     if cfg.kind == "line":
         # Straight line from start to goal at cfg.speed, then hold the goal (experiment Case 1).
         goal = np.asarray(cfg.goal, dtype=float)
@@ -72,10 +72,10 @@ def reference_velocity(cfg: PathConfig, point: PathPoint, rover_pos: np.ndarray)
     goal_rate = (float(point.vel[0]), float(point.vel[1]))
     kp = (float(cfg.k_g_p[0]), float(cfg.k_g_p[1]))
     kd = (float(cfg.k_g_d[0]), float(cfg.k_g_d[1]))
-    ref = np.array(
-        reference_velocity_xy(float(rover_pos[0]), float(rover_pos[1]), goal, goal_rate, kp, kd)
-    )
-    speed = float(np.hypot(*ref))
+    px, py = float(rover_pos[0]), float(rover_pos[1])
+    rx, ry = reference_velocity_xy(px, py, goal, goal_rate, kp, kd)
+    ref = np.array((rx, ry))
+    speed = float(np.hypot(rx, ry))  # the same ufunc (libm hypot) on the same two doubles
     if speed > cfg.max_speed:
         ref = ref * (cfg.max_speed / speed)
     return ref

@@ -21,7 +21,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from tetherkite.mission.control_step import world_vector
+from tetherkite.common.frames import swap_enu_ned
 from tetherkite.mission.explain import TickExplanation
 
 CSV_COLUMNS: tuple[str, ...] = (
@@ -290,7 +290,8 @@ class RunLog:
         ``out`` what the control step decided (tetherkite.mission.control_step.StepOutput)."""
         inputs, cmd, att = out.inputs, out.cmd, out.attitude
         lc = rover.last_sample
-        lc_w = world_vector(lc.force_ned).tolist() if lc is not None else _NAN3
+        # a sample's floats are finite (telemetry drops the rest): world_vector's swap
+        lc_w = swap_enu_ned(*lc.force_xyz) if lc is not None else _NAN3
         f, fr = inputs.force, inputs.force_rate
         if type(f) is np.ndarray and f.ndim == 1 and f.dtype == np.float64:
             tension = math.sqrt(f.dot(f))  # what np.linalg.norm computes, without its checks

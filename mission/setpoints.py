@@ -11,6 +11,8 @@ Only fields and mask bits PX4 accepts are used, so the same client can fly PX4.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -57,7 +59,11 @@ def attitude_target(
 
 def rover_velocity_target(boot_ms: int, target: tuple[int, int], velocity_w):
     """SET_POSITION_TARGET_LOCAL_NED asking the rover for a plane velocity given in W [m/s]."""
-    v_ned = frames.enu_to_ned(np.array([velocity_w[0], velocity_w[1], 0.0]))
+    vx, vy = float(velocity_w[0]), float(velocity_w[1])
+    if math.isfinite(vx) and math.isfinite(vy):
+        v_ned = frames.swap_enu_ned(vx, vy, 0.0)  # enu_to_ned's floats, without its arrays
+    else:
+        v_ned = frames.enu_to_ned(np.array([velocity_w[0], velocity_w[1], 0.0]))  # its error
     return mavlink.MAVLink_set_position_target_local_ned_message(
         boot_ms,
         *target,

@@ -38,12 +38,23 @@ HANDLED = (
 HANDLED_IDS = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{kind}") for kind in HANDLED)
 
 
+#: PX4 mode name per (main, sub) byte pair of custom_mode (at most 65536 short strings)
+_MODE_NAMES: dict[int, str] = {}
+
+
 @dataclass
 class LoadCellSample:
-    """One raw DEBUG_VECT "TETHER" sample: sim/vehicle time (s) and force on the rover, NED (N)."""
+    """One raw DEBUG_VECT "TETHER" sample: sim/vehicle time (s) and force on the rover, NED (N).
+
+    The force is kept as the three finite floats DEBUG_VECT carried (``force_xyz``); the array
+    ``force_ned`` is built only when read (the control tick reads the floats)."""
 
     t: float
-    force_ned: np.ndarray
+    force_xyz: tuple[float, float, float]
+
+    @property
+    def force_ned(self) -> np.ndarray:
+        return np.array(self.force_xyz)
 
 
 @dataclass
@@ -61,10 +72,11 @@ class VehicleState:
     rollspeed: float = math.nan
     pitchspeed: float = math.nan
     yawspeed: float = math.nan
-    # local position, NED
+    # local position, NED, as LOCAL_POSITION_NED's floats (x, y, z) and (vx, vy, vz): the
+    # arrays pos_ned and vel_ned are built only when read (most messages are never read)
     position_t: float = -math.inf
-    pos_ned: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    vel_ned: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    pos_xyz: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    vel_xyz: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     # load cell samples not yet consumed by the estimator
     loadcell_t: float = -math.inf
     pending_samples: list[LoadCellSample] = field(default_factory=list)
@@ -81,12 +93,27 @@ class VehicleState:
     restarts: int = 0
 
     @property
+    def pos_ned(self) -> np.ndarray:
+        """Local position NED (m), NaN until reported."""
+        return np.array(self.pos_xyz, dtype=float)
+
+    @property
+    def vel_ned(self) -> np.ndarray:
+        """Local velocity NED (m/s), NaN until reported."""
+        return np.array(self.vel_xyz, dtype=float)
+
+    @property
     def armed(self) -> bool:
         return bool(self.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
     @property
     def mode(self) -> str:
-        return Mode.from_custom_mode(self.custom_mode).name
+        # the name depends on custom_mode's main and sub mode bytes only: cached per pair
+        key = (self.custom_mode >> 16) & 0xFFFF
+        name = _MODE_NAMES.get(key)
+        if name is None:
+            name = _MODE_NAMES[key] = Mode.from_custom_mode(self.custom_mode).name
+        return name
 
     def _fresh(self, last: float, now: float) -> bool:
         """True if `now` is newer than `last`; detects a vehicle restart (big jump back)."""
@@ -123,8 +150,8 @@ class VehicleState:
             t = msg.time_boot_ms / 1e3
             if self._fresh(self.position_t, t):
                 self.position_t = t
-                self.pos_ned = np.array([msg.x, msg.y, msg.z], dtype=float)
-                self.vel_ned = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+                self.pos_xyz = (float(msg.x), float(msg.y), float(msg.z))
+                self.vel_xyz = (float(msg.vx), float(msg.vy), float(msg.vz))
                 self.time_s = max(self.time_s, t)
         elif kind == "DEBUG_VECT":
             if msg.name.rstrip("\x00") != "TETHER":
@@ -134,10 +161,9 @@ class VehicleState:
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 self.stale_dropped += 1
                 return
-            force = np.array([x, y, z])
             if self._fresh(self.loadcell_t, t):
                 self.loadcell_t = t
-                sample = LoadCellSample(t, force)
+                sample = LoadCellSample(t, (x, y, z))
                 self.pending_samples.append(sample)
                 self.last_sample = sample
         elif kind == "SYSTEM_TIME":

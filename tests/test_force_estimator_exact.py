@@ -61,3 +61,27 @@ def test_process_noise_is_filterpys():
             q_continuous_white_noise(dt, 3.5),
             Q_continuous_white_noise(dim=2, dt=dt, spectral_density=3.5),
         )
+
+
+def test_float_tuples_give_the_bits_of_arrays():
+    """ControlStep.absorb passes each sample as three floats: the same state, covariance and
+    estimate, bit for bit (signed zeros included), as the array form, and the same refusals."""
+    rng = np.random.default_rng(11)
+    by_array, by_tuple = ForceEstimator(), ForceEstimator()
+    t = 0.0
+    for k in range(400):
+        t += (0.0, 1 / 80, 1 / 80, -0.01, 0.05)[k % 5]
+        lc = (0.0, -0.0, 0.0) if k % 7 == 3 else tuple(rng.normal([-1.4, 0.3, 3.7], 0.3).tolist())
+        if k % 53 == 9:
+            lc = (lc[0], float("inf"), lc[2])
+        assert by_array.update(t, np.array(lc)) == by_tuple.update(t, lc), k
+        assert by_array.x.tobytes() == by_tuple.x.tobytes(), k
+        assert by_array.P.tobytes() == by_tuple.P.tobytes(), k
+        for when in (t, t + 0.004, None):
+            (fa, ra), (fb, rb) = by_array.estimate(when), by_tuple.estimate(when)
+            assert fa.tobytes() == fb.tobytes() and ra.tobytes() == rb.tobytes(), k
+            # the model's extrapolation as numpy computes it on the state's columns
+            x, h = by_tuple.x[:, 0], (when or 0.0) - by_tuple.t_last
+            expect = x[0::2] + x[1::2] * h if h > 0.0 else x[0::2]
+            assert fb.tobytes() == expect.tobytes() and rb.tobytes() == x[1::2].tobytes(), k
+    assert by_array.rejected == by_tuple.rejected > 0
