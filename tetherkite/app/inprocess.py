@@ -28,7 +28,9 @@ The ground client still reads its own tables of the scenario file
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import gc
 import time
 import traceback
 from collections.abc import Callable
@@ -44,6 +46,24 @@ PROGRESS_EVERY_S = 0.5  # wall seconds between progress reports
 
 class RunFailed(RuntimeError):
     """A run that could not finish (timed out)."""
+
+
+_exit_hooked = False
+
+
+def _skip_collection_at_exit() -> None:
+    """At interpreter exit, leave the objects still alive out of the cycle collector
+    (``gc.freeze`` in an atexit hook, once a process).
+
+    CPython's finalization runs full collections over every object left (~50k after a run:
+    pydantic, pymavlink, numpy), about 60 ms of CPU, only to free memory the OS takes back
+    anyway; refcounting still frees the rest as the modules are cleared, atexit hooks (the
+    truth spool's ``weakref.finalize``, logging) still run, and every file a run writes is
+    closed before ``run_in_process`` returns."""
+    global _exit_hooked
+    if not _exit_hooked:
+        _exit_hooked = True
+        atexit.register(gc.freeze)
 
 
 def run_in_process(
@@ -160,6 +180,7 @@ def run_in_process(
             if sim.truth is not None:
                 sim.truth.save(run_dir / "truth.npz")
             sim.close()
+    _skip_collection_at_exit()
     return {
         "sim_rc": sim_rc,
         "mission_rc": mission_rc,
