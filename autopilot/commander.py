@@ -161,7 +161,9 @@ class Commander:
             if not ok:
                 return Result.TEMPORARILY_REJECTED, f"Offboard rejected: {why}"
         changed = mode != self.mode
-        self.mode = mode
+        # the module's constant itself (a mode decoded from MAVLink is an equal copy): the
+        # per-physics-step checks then decide by identity, not by a dataclass __eq__
+        self.mode = self.modes[self.modes.index(mode)]
         self.failsafe = False
         return Result.ACCEPTED, f"Mode {mode.name}" if changed else ""
 

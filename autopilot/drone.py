@@ -140,6 +140,14 @@ def _ned(v) -> np.ndarray:
     return frames.enu_to_ned(v)  # its ValueError
 
 
+def _ned_floats(v) -> tuple[float, float, float]:
+    """``_ned`` as three floats."""
+    x, y, z = v
+    if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
+        return frames.swap_enu_ned(x, y, z)
+    return tuple(frames.enu_to_ned(v).tolist())  # its ValueError
+
+
 def _nan3() -> np.ndarray:
     return np.full(3, np.nan)
 
@@ -202,7 +210,7 @@ class DroneControl(VehicleControl):
         self._pc_next = -math.inf
         self._pc_last: float | None = None
         self._pc_target = AttitudeTarget()
-        self._vel_prev: np.ndarray | None = None
+        self._vel_prev: tuple[float, float, float] | None = None
         self._vel_t: float | None = None
         self._acc_lp = np.zeros(3)
         self._vz_sp = math.nan
@@ -211,6 +219,14 @@ class DroneControl(VehicleControl):
         self._landed_t: float | None = None
         self._traj_sp: TrajectorySetpoint | None = None
         self._traj_src: PositionTarget | None = None
+        # per-physics-step results kept while their inputs are the same objects: the collective
+        # of the attitude setpoint, omega^h of the collective
+        self._thr_sp: AttitudeSetpoint | None = None
+        self._thr_phys: DronePhysics | None = None
+        self._thr_f = 0.0
+        self._hover_f: float | None = None
+        self._hover_phys: DronePhysics | None = None
+        self._hover_w = 0.0
 
     def set_params(self, params: AutopilotParams) -> None:
         super().set_params(params)
@@ -473,11 +489,15 @@ class DroneControl(VehicleControl):
         mode = self.commander.mode
         sp = self.setpoint
         offboard = mode is OFFBOARD or mode == OFFBOARD  # identity first: per physics step
-        trajectory = offboard and self._offboard_is_trajectory()
+        trajectory = offboard and self.trajectory is not None and self._offboard_is_trajectory()
         if offboard and sp is not None and not trajectory:
             tgt = self._offboard_target(sp, eta, dt)
             if sp.thrust is not None:
-                self.collective = sp.thrust * phys.max_thrust
+                if sp is not self._thr_sp or phys is not self._thr_phys:
+                    # the collective of a setpoint, once (setpoints at 50 Hz, steps at 240 Hz)
+                    self._thr_sp, self._thr_phys = sp, phys
+                    self._thr_f = sp.thrust * phys.max_thrust
+                self.collective = self._thr_f
             self.applied_setpoint_ms = sp.time_boot_ms
             self._vz_sp = math.nan
         elif self._vz_loop is not None and mode in (LAND, LOITER):
@@ -500,9 +520,12 @@ class DroneControl(VehicleControl):
         self.target = tgt
         p = self.params
         d_phi, d_theta, d_psi = pd_axes(tgt, eta, self.rate_flu, p.k_eta_p, p.k_eta_d)
-        self.rotor_speeds = mix_rotors(
-            hover_speed(self.collective, phys.k_f), d_phi, d_theta, d_psi, phys.max_rotor_speed
-        )
+        f = self.collective
+        if f is not self._hover_f or phys is not self._hover_phys:
+            # omega^h of a collective, once: the same float object gives the same bits
+            self._hover_w = hover_speed(f, phys.k_f)
+            self._hover_f, self._hover_phys = f, phys
+        self.rotor_speeds = mix_rotors(self._hover_w, d_phi, d_theta, d_psi, phys.max_rotor_speed)
         return self.rotor_speeds
 
     def _offboard_is_trajectory(self) -> bool:
@@ -514,12 +537,21 @@ class DroneControl(VehicleControl):
     def _vel_step(self, s, now: float) -> None:
         """The velocity derivative estimate at the position-control rate: PX4 feeds its
         low-passed d/dt to the D term (MPC_VELD_LP) and the land detector reads it."""
-        vel = _ned(s.vehicles[6])
+        # per axis in floats: numpy's element-wise operations in the same order (the same bits),
+        # one array for the result instead of five
+        vel = _ned_floats(s.vehicles[6])
         dt = 0.0 if self._vel_t is None else now - self._vel_t
-        if self._vel_prev is not None and dt > 0.0:
-            raw = (vel - self._vel_prev) / dt
+        prev = self._vel_prev
+        if prev is not None and dt > 0.0:
             a = dt / (dt + 1.0 / (2.0 * math.pi * MPC_VELD_LP))
-            self._acc_lp = self._acc_lp + a * (raw - self._acc_lp)
+            l0, l1, l2 = self._acc_lp.tolist()
+            self._acc_lp = np.array(
+                (
+                    l0 + a * ((vel[0] - prev[0]) / dt - l0),
+                    l1 + a * ((vel[1] - prev[1]) / dt - l1),
+                    l2 + a * ((vel[2] - prev[2]) / dt - l2),
+                )
+            )
         self._vel_prev = vel
         self._vel_t = now
 

@@ -27,6 +27,7 @@ class LoadCell:
         self.p = params
         self.rng = rng
         self.bias = np.asarray(params.bias, dtype=float)
+        self._bias_f = tuple(float(b) for b in self.bias)  # per-axis floats for the sample path
         self.k = 0  # index of the next sampling instant
         self._t_prev = 0.0
         self._f_prev = None  # force [N] at the last step (array or 3 floats); None: none yet
@@ -46,15 +47,33 @@ class LoadCell:
         sample = None
         if self._f_prev is None:
             self._f_prev = true_force
-        # arrays only at a sampling instant: this runs every physics step
-        while self.k / self.p.rate_hz <= t + 1e-12:
-            ts = self.k / self.p.rate_hz
-            span = t - self._t_prev
-            w = 1.0 if span <= 0 else min(max((ts - self._t_prev) / span, 0.0), 1.0)
-            f = (1.0 - w) * np.asarray(self._f_prev, dtype=float) + w * np.asarray(
-                true_force, dtype=float
-            )
-            sample = LoadCellSample(t=ts, force=self.measure(f))
+        # one array per sample, none per physics step: the interpolation and bias per axis in
+        # floats are numpy's element-wise operations, in the same order (the same bits)
+        rate = self.p.rate_hz
+        while self.k / rate <= t + 1e-12:
+            ts = self.k / rate
+            t_prev = self._t_prev
+            span = t - t_prev
+            w = 1.0 if span <= 0 else min(max((ts - t_prev) / span, 0.0), 1.0)
+            sample = LoadCellSample(t=ts, force=self._measure_between(w, true_force))
             self.k += 1
         self._t_prev, self._f_prev = t, true_force
         return sample
+
+    def _measure_between(self, w: float, true_force) -> np.ndarray:
+        """``measure`` of the force interpolated at weight ``w`` from the last step's."""
+        a0, a1, a2 = self._f_prev
+        b0, b1, b2 = true_force
+        u = 1.0 - w
+        c0, c1, c2 = self._bias_f
+        f0 = u * float(a0) + w * float(b0) + c0
+        f1 = u * float(a1) + w * float(b1) + c1
+        f2 = u * float(a2) + w * float(b2) + c2
+        p = self.p
+        if p.noise_std > 0:
+            n0, n1, n2 = self.rng.normal(0.0, p.noise_std, 3).tolist()
+            f0, f1, f2 = f0 + n0, f1 + n1, f2 + n2
+        f = np.array((f0, f1, f2))
+        if p.resolution > 0:
+            f = np.round(f / p.resolution) * p.resolution
+        return f

@@ -247,14 +247,14 @@ class World:
     def set_rotor_speeds(self, speeds) -> None:
         """Rotor speed commands [rad/s], order = rotors 0..3; clipped to 0..max_rotor_speed."""
         try:
-            w = [float(v) for v in speeds]
+            # unpacked, not listed: the autopilot's tuple every physics step (a length other
+            # than 4 fails the unpacking with the same error)
+            w0, w1, w2, w3 = speeds
+            w0, w1, w2, w3 = float(w0), float(w1), float(w2), float(w3)
         except (TypeError, ValueError):
             raise ValueError(
                 f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}"
             ) from None
-        if len(w) != 4:
-            raise ValueError(f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}")
-        w0, w1, w2, w3 = w
         isfinite = math.isfinite
         if not (isfinite(w0) and isfinite(w1) and isfinite(w2) and isfinite(w3)):
             raise ValueError(f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}")

@@ -143,3 +143,16 @@ def test_rover_drive_follows_the_reference_velocity():
     assert fwd == pytest.approx(0.0, abs=1e-12) and rate > 0
     left, right = wheel_speeds(0.5, 1.0, 0.033, 0.16, 6.0)
     assert right > left and max(abs(left), abs(right)) <= 6.0 + 1e-12
+
+
+def test_a_requested_mode_is_the_module_constant_itself():
+    # a mode decoded from MAVLink is an equal copy; the commander keeps the constant, so the
+    # per-physics-step mode checks decide by identity
+    c = Commander(AutopilotParams())
+    c.on_setpoint(1.0, OffboardFlags.ATTITUDE)
+    copy = Mode.from_custom_mode(OFFBOARD.custom_mode)
+    assert copy == OFFBOARD and copy is not OFFBOARD
+    assert c.request_mode(1.0, copy)[0] == Result.ACCEPTED
+    assert c.mode is OFFBOARD
+    assert c.request_mode(1.1, Mode.from_custom_mode(LAND.custom_mode))[0] == Result.ACCEPTED
+    assert c.mode is LAND
