@@ -206,12 +206,7 @@ class CompiledFuzzy:
         b = min(max(float(x2), self._lo2), self._hi2)
         if not (math.isfinite(a) and math.isfinite(b)):
             raise ValueError(f"{self.name}: inputs must be finite, got ({x1}, {x2})")
-        u1, u2 = sp.u1_list, sp.u2_list
-        i = min(max(bisect_right(u1, a) - 1, 0), len(u1) - 2)
-        j = min(max(bisect_right(u2, b) - 1, 0), len(u2) - 2)
-        d1, d2 = a - u1[i], b - u2[j]
-        mu1 = [m[i] + s[i] * d1 for m, s in sp.rows1]
-        mu2 = [m[j] + s[j] * d2 for m, s in sp.rows2]
+        mu1, mu2 = sp.membership_lists(a, b)
         # np.fmin(mu2, mu1) * weight per rule (x * 1.0 is x); each output term's cut is the max
         # of its rules' firings (reduceat): with no NaN nor -0.0 the same value in any order
         pairs = zip(
@@ -316,14 +311,18 @@ class _ScalarPath:
         """The used output terms' cuts for clipped inputs, in plain floats (no firing kept)."""
         return np.array(self.fast_cut_list(a, b))
 
-    def fast_cut_list(self, a: float, b: float) -> list[float]:
-        """:meth:`fast_cuts` as a list."""
+    def membership_lists(self, a: float, b: float) -> tuple[list[float], list[float]]:
+        """Every input term's membership of clipped inputs ``a``, ``b``: np.interp's linear
+        interpolation between the two samples around each (the same operations, in floats)."""
         u1, u2 = self.u1_list, self.u2_list
         i = min(max(bisect_right(u1, a) - 1, 0), len(u1) - 2)
         j = min(max(bisect_right(u2, b) - 1, 0), len(u2) - 2)
         d1, d2 = a - u1[i], b - u2[j]
-        mu1 = [m[i] + s[i] * d1 for m, s in self.rows1]
-        mu2 = [m[j] + s[j] * d2 for m, s in self.rows2]
+        return [m[i] + s[i] * d1 for m, s in self.rows1], [m[j] + s[j] * d2 for m, s in self.rows2]
+
+    def fast_cut_list(self, a: float, b: float) -> list[float]:
+        """:meth:`fast_cuts` as a list."""
+        mu1, mu2 = self.membership_lists(a, b)
         cuts = [0.0] * len(self.mfo)
         for r1, r2, k, w in self.rule_list:
             f = mu1[r1] if mu1[r1] < mu2[r2] else mu2[r2]

@@ -31,3 +31,16 @@ def move_drone(world, pos, vel=(0.0, 0.0, 0.0), quat=(0, 0, 0, 1)) -> None:
 def tether_span(state, attach_z: float) -> np.ndarray:
     """Vector from the rover's anchor to the drone's attachment (drone held level)."""
     return state.drone_pos + np.array([0.0, 0.0, attach_z]) - state.tether_points[0]
+
+
+def naive_due(intervals, next_due, now):
+    """The telemetry stream rule of autopilot/streams.py without its early-out: every stream due
+    at ``now`` (names in table order), each one's next due time the next multiple of its
+    interval (``next_due`` updated)."""
+    out = []
+    for name, iv in intervals.items():
+        if iv is None or now + 1e-9 < next_due[name]:
+            continue
+        out.append(name)
+        next_due[name] = (math.floor((now + 1e-9) / iv) + 1) * iv
+    return out

@@ -11,6 +11,7 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
+from tests._sim_helpers import naive_due
 from tetherkite.autopilot.attitude import AttitudeTarget, pd_axes
 from tetherkite.autopilot.drone import DroneControl, DronePhysics
 from tetherkite.autopilot.mixer import mix_rotors
@@ -43,17 +44,6 @@ def test_float_pd_and_mixer_are_eq30_32_and_eq10():
         )
 
 
-def _naive_due(intervals, next_due, now):
-    """The stream rule without the early-out: every stream due at ``now``, next multiples."""
-    out = []
-    for name, iv in intervals.items():
-        if iv is None or now + 1e-9 < next_due[name]:
-            continue
-        out.append(name)
-        next_due[name] = (math.floor((now + 1e-9) / iv) + 1) * iv
-    return out
-
-
 def test_stream_early_out_sends_the_same_messages_at_the_same_steps():
     hz = {"HEARTBEAT": 1.0, "ATTITUDE": 50.0, "ATTITUDE_TARGET": 10.0, "BATTERY_STATUS": 0.0}
     s = StreamScheduler(hz)
@@ -77,7 +67,7 @@ def test_stream_early_out_sends_the_same_messages_at_the_same_steps():
                 ref_iv[name] = None if us < 0 else us * 1e-6
             ref_next[name] = now
         got = s.due(now)
-        assert got == _naive_due(ref_iv, ref_next, now), f"step {step}"
+        assert got == naive_due(ref_iv, ref_next, now), f"step {step}"
         sent += len(got)
     assert sent > 0
 

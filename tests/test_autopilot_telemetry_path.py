@@ -14,6 +14,7 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
+from tests._sim_helpers import naive_due
 from tetherkite.app.scenario import load_scenario, scenario_path
 from tetherkite.autopilot.drone import DroneControl, DronePhysics
 from tetherkite.autopilot.mavlink_drone import DroneMavlink
@@ -42,17 +43,6 @@ def _state(t: float) -> WorldState:
         tether_points=np.zeros((2, 3)), tether_segment_tension=np.zeros(1), wind_force=z3,
         loadcell=None, drone_contact_ground=False,
     )  # fmt: skip
-
-
-def _naive_due(intervals, next_due, now):
-    """The stream rule of streams.py without any early-out."""
-    out = []
-    for name, iv in intervals.items():
-        if iv is None or now + 1e-9 < next_due[name]:
-            continue
-        out.append(name)
-        next_due[name] = (math.floor((now + 1e-9) / iv) + 1) * iv
-    return out
 
 
 def _received(sink) -> list[str]:
@@ -92,7 +82,7 @@ def test_each_step_sends_the_stream_tables_messages_on_each_link_and_a_late_swit
             edge.publish_due(now)
             for i, sink in enumerate(sinks):
                 got[step, i] = _received(sink)
-                assert got[step, i] == _naive_due(*ref[i], now), (step, i)
+                assert got[step, i] == naive_due(*ref[i], now), (step, i)
         assert sum(len(v) for v in got.values()) > 800
         assert all(got[step, 0] == [] for step in range(401, 457))
         # at once, then at 25 Hz: the multiples of 40 ms (1.92 s, 1.96 s)

@@ -6,27 +6,13 @@ import numpy as np
 import pytest
 from skfuzzy import control as ctrl
 
-from tetherkite.mission.control_config import ControllerConfig, FuzzyAxisConfig
+from tests._fuzzy_configs import CONFIGS
+from tetherkite.mission.control_config import ControllerConfig
 from tetherkite.mission.fuzzy import build_axis
 from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
 
 # scikit-fuzzy 0.5.0 itself calls np.maximum with three positional arguments
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
-
-CONFIGS = {
-    "pitch-default": ("pitch", ControllerConfig().pitch),
-    "yaw-default": ("yaw", ControllerConfig().yaw),
-    "narrow-odd": (
-        "pitch",
-        FuzzyAxisConfig.model_validate(
-            {
-                "input1": {"limit": 1.5, "sigma": 0.2, "points": 77},
-                "input2": {"limit": 3.0, "sigma": 1.5, "points": 51},
-                "output": {"limit": 0.4, "sigma": 0.05, "points": 333},
-            }
-        ),
-    ),
-}
 
 
 def _inputs(c: CompiledFuzzy, n: int, seed: int):
