@@ -20,7 +20,8 @@ out of the dialect's own class tables (``ordered_fieldnames``, ``orders``, ``len
   the constructor's arguments, without the message object (the simulator's telemetry streams,
   which need only the bytes): no ``MAVLink_message.__init__``, no ``_header``/``_msgbuf``
   bookkeeping. A signing link, a ``send_callback`` or a class of anyone else's builds the message
-  and goes through :func:`send`.
+  and goes through :func:`send`. :func:`pack_fields` (= ``cls(*fields).pack(mav)``) is its frame
+  alone, for a :class:`FieldMessage` (the ground client's setpoints, logged then sent).
 - :func:`parse_datagram`: the messages pymavlink would give for one UDP datagram (same classes,
   same ``__dict__`` in the same order, ``_msgbuf``, ``_payload`` (pymavlink's, from byte 6),
   header, ``_crc``), or None, the caller then parsing the datagram with pymavlink. Only a
@@ -42,7 +43,7 @@ from fastcrc.crc16 import mcrf4xx
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
-__all__ = ["pack", "parse_datagram", "send", "send_fields"]
+__all__ = ["FieldMessage", "pack", "pack_fields", "parse_datagram", "send", "send_fields"]
 
 _new = object.__new__
 _Header = mavlink2.MAVLink_header
@@ -262,6 +263,45 @@ def send(mav, msg) -> None:
     mav.seq = (mav.seq + 1) % 256
     mav.total_packets_sent += 1
     mav.total_bytes_sent += len(buf)
+
+
+class FieldMessage(tuple):
+    """A message to send as its class and constructor arguments, ``(cls, fields)``: what
+    :func:`pack_fields` packs without building ``cls(*fields)`` (the ground client's setpoints).
+    :meth:`message` builds the pymavlink message, :meth:`pack` is its ``pack``."""
+
+    __slots__ = ()
+
+    @property
+    def cls(self):
+        return self[0]
+
+    @property
+    def fields(self) -> tuple:
+        return self[1]
+
+    def message(self):
+        """The pymavlink message ``cls(*fields)``."""
+        return self[0](*self[1])
+
+    def pack(self, mav) -> bytes:
+        """``cls(*fields).pack(mav)``'s frame."""
+        return pack_fields(mav, self[0], self[1])
+
+
+def pack_fields(mav, cls, fields) -> bytes:
+    """``cls(*fields).pack(mav)``'s frame without building the message: MAVLink 2 truncation,
+    ``mav``'s seq, srcSystem and srcComponent, the CRC; nothing on ``mav`` moves (as ``pack``).
+    A signing link or a class of anyone else's builds the message and packs it by :func:`pack`.
+    A value that cannot be packed raises as pymavlink's ``pack`` raises."""
+    enc = _FIELD_ENCODERS[cls]
+    if enc is None or mav.signing.sign_outgoing:
+        return pack(cls(*fields), mav)
+    payload_of, id_bytes, extra = enc
+    payload = payload_of(*fields)
+    p = payload.rstrip(b"\x00") or payload[:1]
+    body = _H6.pack(len(p), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent) + id_bytes + p
+    return _MAGIC + body + _CRC.pack(mcrf4xx(extra, mcrf4xx(body)))
 
 
 def send_fields(mav, cls, fields) -> None:

@@ -17,6 +17,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from tetherkite.common import frames
+from tetherkite.common.mavlink_codec import FieldMessage
 
 # POSITION_TARGET_TYPEMASK for a plane velocity: vx vy vz used; position, acceleration, yaw and
 # yaw rate ignored
@@ -32,52 +33,79 @@ VELOCITY_ONLY_MASK = (
 )
 
 
+_ATTITUDE_MASK = (
+    mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+    | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+)
+_ATTITUDE_MASK_NO_YAW_RATE = _ATTITUDE_MASK | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+_SET_ATTITUDE_TARGET = mavlink.MAVLink_set_attitude_target_message
+_SET_POSITION_TARGET_LOCAL_NED = mavlink.MAVLink_set_position_target_local_ned_message
+_isfinite = math.isfinite
+
+
 def attitude_target(
     boot_ms: int,
     target: tuple[int, int],
     attitude: tuple[float, float, float],
     thrust: float,
     yaw_rate: float | None = None,
-):
+) -> FieldMessage:
     """SET_ATTITUDE_TARGET for the paper attitude (φ, θ, ψ) [rad], thrust 0..1, yaw rate [rad/s,
-    counter-clockwise about Z_W] or None."""
-    q = frames.attitude_target_quaternion(*attitude)
-    mask = (
-        mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
-        | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+    counter-clockwise about Z_W] or None, as its class and constructor arguments (the link packs
+    them without the message object; ``.message()`` builds it)."""
+    phi, theta, psi = attitude
+    if not (_isfinite(phi) and _isfinite(theta) and _isfinite(psi)):
+        frames.attitude_target_quaternion(phi, theta, psi)  # raises its ValueError
+    # frames.attitude_target_quaternion's floats (its array's elements, each float() the same
+    # bits), without the array
+    q = list(
+        frames.rows_to_quat_wxyz(
+            [
+                v + 0.0
+                for v in frames.rows_enu_flu_to_ned_frd(frames.paper_rotation_rows(phi, theta, psi))
+            ]
+        )
     )
-    body_yaw_rate = 0.0
     if yaw_rate is None:
-        mask |= mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+        mask, body_yaw_rate = _ATTITUDE_MASK_NO_YAW_RATE, 0.0
     else:
-        body_yaw_rate = frames.yaw_rate_ned_from_paper(float(yaw_rate))
+        mask, body_yaw_rate = _ATTITUDE_MASK, frames.yaw_rate_ned_from_paper(float(yaw_rate))
     thrust = min(1.0, max(0.0, float(thrust)))
-    return mavlink.MAVLink_set_attitude_target_message(
-        boot_ms, *target, mask, [float(c) for c in q], 0.0, 0.0, body_yaw_rate, thrust
+    return FieldMessage(
+        (
+            _SET_ATTITUDE_TARGET,
+            (boot_ms, *target, mask, q, 0.0, 0.0, body_yaw_rate, thrust),
+        )
     )
 
 
-def rover_velocity_target(boot_ms: int, target: tuple[int, int], velocity_w):
-    """SET_POSITION_TARGET_LOCAL_NED asking the rover for a plane velocity given in W [m/s]."""
+def rover_velocity_target(boot_ms: int, target: tuple[int, int], velocity_w) -> FieldMessage:
+    """SET_POSITION_TARGET_LOCAL_NED asking the rover for a plane velocity given in W [m/s], as
+    its class and constructor arguments (see :func:`attitude_target`)."""
     vx, vy = float(velocity_w[0]), float(velocity_w[1])
     if math.isfinite(vx) and math.isfinite(vy):
         v_ned = frames.swap_enu_ned(vx, vy, 0.0)  # enu_to_ned's floats, without its arrays
     else:
         v_ned = frames.enu_to_ned(np.array([velocity_w[0], velocity_w[1], 0.0]))  # its error
-    return mavlink.MAVLink_set_position_target_local_ned_message(
-        boot_ms,
-        *target,
-        mavlink.MAV_FRAME_LOCAL_NED,
-        VELOCITY_ONLY_MASK,
-        0.0,
-        0.0,
-        0.0,
-        float(v_ned[0]),
-        float(v_ned[1]),
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
+    return FieldMessage(
+        (
+            _SET_POSITION_TARGET_LOCAL_NED,
+            (
+                boot_ms,
+                *target,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                VELOCITY_ONLY_MASK,
+                0.0,
+                0.0,
+                0.0,
+                float(v_ned[0]),
+                float(v_ned[1]),
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ),
+        )
     )
