@@ -73,8 +73,9 @@ class CompiledFuzzy:
         self.rule_out = np.array([r[2] for r in axis.rules])
         self.rule_weight = np.array([float(r[3]) for r in axis.rules])
         self.rule_labels = [r[4] for r in axis.rules]
-        # output terms that no rule names are skipped by scikit-fuzzy (their cut is None)
-        self.used_out = np.unique(self.rule_out)
+        # output terms that no rule names are skipped by scikit-fuzzy (their cut is None); the
+        # sorted set np.unique would give, without its first call's import of numpy.ma (~8 ms)
+        self.used_out = np.array(sorted(set(self.rule_out.tolist())), dtype=self.rule_out.dtype)
         self.lo = np.array([self.u1[0], self.u2[0]])
         self.hi = np.array([self.u1[-1], self.u2[-1]])
         self._lo1, self._lo2 = float(self.u1[0]), float(self.u2[0])
@@ -178,7 +179,9 @@ class CompiledFuzzy:
         if not (sp.unimodal and sp.plain_parts):
             return self.evaluate(x1, x2), p
         # parts' cuts (max of each term's firings, all >= 0: no NaN, no -0.0) are fast_cuts'
-        return sp.centroid_list(list(map(p[5].__getitem__, sp.used_list))), p
+        # (centroid_list only reads them: every term used, the list itself)
+        cuts = p[5] if sp.all_used else list(map(p[5].__getitem__, sp.used_list))
+        return sp.centroid_list(cuts), p
 
     def evaluate_full(self, x1: float, x2: float) -> FuzzyResult:
         """One evaluation keeping memberships, rule firings and cuts for explanations."""
@@ -290,9 +293,34 @@ class _ScalarPath:
         # the same with each MF's differences (np.diff: the same subtractions as row[i+1] - row[i])
         self.flanks2 = [(*fl, dr) for fl, dr in zip(self.flanks, self.drows, strict=True)]
         self.used_list = c.used_out.tolist()
+        self.by_bound = self._terms_by_bound()
+        self.all_used = self.used_list == list(range(len(c.out_terms)))
         # the clipped terms and their max, written in place at each tick
         self._buf = np.empty_like(self.mfo)
         self._agg = np.empty(self.mfo.shape[1])
+        self._col = np.empty((self.mfo.shape[0], 1))
+
+    def _terms_by_bound(self) -> list[list[tuple[float, int, list, list]]]:
+        """Per output-universe interval, each used term's (upper bound of its interpolated MF
+        there, slot, samples, differences), largest bound first.
+
+        ``rr[i] + t * dr[i]`` with t in [0, 1] up to the rounding of the crossing point (a
+        relative error of a few ulps of the universe's magnitude over the interval's width)
+        stays below max(rr[i], rr[i + 1]) plus a slack far larger than that rounding."""
+        uo, du = self.uo_list, self.du_list
+        out = []
+        for i in range(len(du)):
+            scale = 1.0 + (abs(uo[i]) + abs(uo[i + 1])) / du[i]
+            terms = []
+            for k, (rr, dr) in enumerate(zip(self.rows, self.drows, strict=True)):
+                mag = abs(rr[i]) + abs(rr[i + 1]) + abs(dr[i])
+                bound = max(rr[i], rr[i + 1]) + mag * scale * 1e-9 + 1e-300
+                if not math.isfinite(bound):
+                    bound = math.inf  # no bound (and no NaN to unsort the list): always read
+                terms.append((bound, k, rr, dr))
+            terms.sort(key=lambda e: e[0], reverse=True)
+            out.append(terms)
+        return out
 
     def memberships(self, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
         c = self.c
@@ -354,12 +382,14 @@ class _ScalarPath:
     def centroid_list(self, cuts: list[float]) -> float:
         """The centroid for the used terms' cuts (plain floats): :meth:`_crossings` and the
         interval re-sums inlined, the clipped set in preallocated arrays."""
-        mfo, buf, agg = self.mfo, self._buf, self._agg
-        np.fmin(mfo, np.array(cuts).reshape(-1, 1), out=buf)
+        mfo, buf, agg, col = self.mfo, self._buf, self._agg, self._col
+        col[:, 0] = cuts  # the same float64 values as np.array(cuts), into a kept column
+        np.fmin(mfo, col, out=buf)
         buf.max(axis=0, out=agg)
         # twice the area and twice the moment of the trapezoids are linear in agg
         total, moment = float(agg @ self.w_area), float(agg @ self.w_moment)
         uo, du, m1 = self.uo_list, self.du_list, len(self.uo_list) - 1
+        by_bound = self.by_bound
         by_interval: dict[int, list[tuple[float, float]]] | None = None
         for y, (rising, rev_falling, p, row, drow) in zip(cuts, self.flanks2, strict=True):
             # first index with mf >= y (mf > 0 for a zero cut) on the rising flank
@@ -374,7 +404,14 @@ class _ScalarPath:
                 # the aggregated set at x, each term's MF interpolated on its samples
                 t = (x - uo[i]) / du[i]
                 v = 0.0
-                for ck, rr, dr in zip(cuts, self.rows, self.drows):  # noqa: B905 (equal)
+                # the terms by their bound on the interval, largest first: past the first bound
+                # <= v no term can raise the max (exact), so the rest are not interpolated
+                for bound, k, rr, dr in by_bound[i]:
+                    if bound <= v:
+                        break
+                    ck = cuts[k]
+                    if ck <= v:
+                        continue
                     mm = rr[i] + t * dr[i]
                     if mm > ck:
                         mm = ck

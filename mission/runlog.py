@@ -138,7 +138,7 @@ class _BufferedLog:
 
 # what may be left of a row's numeric cells once their reprs are joined and None and nan removed
 _NUMERIC_TEXT = str.maketrans("", "", "0123456789.-+einf,")
-_CSV_SPECIAL = (",", '"', "\r", "\n")  # a cell holding one of these is quoted by csv
+# a cell holding one of ",", '"', "\r", "\n" is quoted by csv (_csv_line checks for them)
 
 
 def _csv_line(row: list) -> str:
@@ -151,9 +151,17 @@ def _csv_line(row: list) -> str:
     head = [_cell(row[0]), _cell(row[1]), _cell(row[2])]
     head = [h if type(h) is str else str(h) for h in head]
     rest = ",".join(map(repr, row[3:])).replace("None", "").replace("nan", "")
-    if rest.translate(_NUMERIC_TEXT) or any(c in h for h in head for c in _CSV_SPECIAL):
+    first = f"{head[0]},{head[1]},{head[2]}"
+    # a comma in a head cell shows as a third comma; the other specials anywhere in the three
+    if (
+        rest.translate(_NUMERIC_TEXT)
+        or first.count(",") != 2
+        or '"' in first
+        or "\r" in first
+        or "\n" in first
+    ):
         return _csv_writer_line(row)
-    return f"{head[0]},{head[1]},{head[2]},{rest}\r\n"
+    return f"{first},{rest}\r\n"
 
 
 def _csv_writer_line(row: list) -> str:

@@ -89,3 +89,44 @@ def test_controller_explanation_is_the_one_recomputed_from_its_inputs():
             assert expl[axis] == again[axis]
         assert repr(cmd.theta_f) == repr(ctl.pitch_fz.evaluate(cmd.in1_pitch, cmd.in2_pitch))
         assert repr(cmd.psi_f) == repr(ctl.yaw_fz.evaluate(cmd.in1_yaw, cmd.in2_yaw))
+
+
+def _unpruned(c: CompiledFuzzy) -> CompiledFuzzy:
+    """The same system with every term's bound infinite: each crossing reads every term."""
+    u = CompiledFuzzy(axis_tables(c.name, CONFIGS_BY_NAME[c.name]))
+    u._scalar.by_bound = [
+        [(math.inf, k, rr, dr) for _, k, rr, dr in sorted(terms, key=lambda e: e[1])]
+        for terms in u._scalar.by_bound
+    ]
+    return u
+
+
+CONFIGS_BY_NAME = {"pitch": ControllerConfig().pitch, "yaw": ControllerConfig().yaw}
+
+
+@pytest.mark.parametrize("name", ["pitch", "yaw"])
+def test_centroid_skipping_bounded_terms_is_bit_identical(name):
+    """centroid_list skips the terms whose bound on an interval cannot raise the aggregated set
+    at a crossing; the centroid is the one that reads every term, to the bit."""
+    c = CompiledFuzzy(axis_tables(name, CONFIGS_BY_NAME[name]))
+    full = _unpruned(c)
+    rng = np.random.default_rng(11)
+    k = len(c._scalar.rows)
+    cuts = rng.uniform(0.0, 1.0, (3000, k))
+    # cuts of very different sizes (tails of a Gaussian), equal cuts, zeros and ones
+    cuts[::3] **= 8
+    cuts[1::7] = 0.5
+    cuts[2::11, 0] = 0.0
+    cuts[3::13, -1] = 1.0
+    skipped = 0
+    for row in cuts.tolist():
+        if max(row) <= 0.0:
+            continue
+        assert repr(c._scalar.centroid_list(row)) == repr(full._scalar.centroid_list(row)), row
+    for terms in c._scalar.by_bound:
+        bounds = [b for b, *_ in terms]
+        assert bounds == sorted(bounds, reverse=True)
+        skipped += bounds[-1] < bounds[0]
+    assert skipped > 0  # the bounds do order the terms (the test above compares something)
+    for a, b in _inputs(c, 300, seed=7):
+        assert repr(c.evaluate_parts(a, b)) == repr(full.evaluate_parts(a, b)), (a, b)
