@@ -20,6 +20,7 @@ truth.npz, with the row shapes given there).
 from __future__ import annotations
 
 import dataclasses
+import operator
 import os
 import shutil
 import tempfile
@@ -106,6 +107,7 @@ class TruthRecorder:
         self._pending: list[tuple] = []
         self._columns: dict[str, _Column] = {}
         self._fields: tuple[str, ...] | None = None
+        self._getter = None  # attrgetter of self._fields
         # dataclass-valued fields: field -> [(subfield, row shape)], once known
         self._subfields: dict[str, list[tuple[str, tuple[int, ...]]]] = {
             k: list(v.items()) for k, v in ALWAYS_WRITTEN.items()
@@ -135,10 +137,19 @@ class TruthRecorder:
             return
         if self._fields is None:
             self._fields = tuple(f.name for f in dataclasses.fields(pending[0][0]))
-        for name in self._fields:
-            self._flush_field(name, [getattr(p[0], name) for p in pending])
-        self._append("drone_mode", np.asarray([p[1] for p in pending]))
-        self._append("armed", np.asarray([p[2] for p in pending]))
+            self._getter = operator.attrgetter(*self._fields)
+        states, modes, armed = zip(*pending, strict=True)
+        getter = self._getter
+        if len(self._fields) == 1:  # attrgetter of one name gives the value, not a 1-tuple
+            columns = [list(map(getter, states))]
+        else:
+            # one C call per tick for all fields, transposed in C: not a getattr per field and
+            # tick in Python
+            columns = zip(*map(getter, states), strict=True)
+        for name, values in zip(self._fields, columns, strict=True):
+            self._flush_field(name, list(values))
+        self._append("drone_mode", np.asarray(modes))
+        self._append("armed", np.asarray(armed))
 
     def _flush_field(self, name: str, values: list) -> None:
         if name not in self._plain and (
@@ -147,7 +158,9 @@ class TruthRecorder:
             self._flush_dataclass(name, values)
             return
         self._plain.add(name)
-        self._append(name, np.asarray([np.asarray(v) for v in values]))
+        # one conversion of the list: numpy stacks the tick's arrays (or numbers) as it would
+        # their np.asarray each (same dtype, shape and values)
+        self._append(name, np.asarray(values))
 
     def _flush_dataclass(self, name: str, values: list) -> None:
         subs = self._subfields.get(name)
@@ -170,9 +183,10 @@ class TruthRecorder:
                 # NaN rows for the ticks before the first sample, a block at a time
                 self._append(col, np.full((min(SAVE_BLOCK_ROWS, lead - start), *shape), np.nan))
             rows = []
+            nan_row = np.full(shape, np.nan)  # one for every None tick: np.asarray copies it
             for v in values:
                 if v is None:
-                    rows.append(np.full(shape, np.nan))
+                    rows.append(nan_row)
                     continue
                 try:
                     rows.append(np.asarray(getattr(v, sub), dtype=float))

@@ -55,6 +55,7 @@ _motor, _VELOCITY_CONTROL = p.setJointMotorControl2, p.VELOCITY_CONTROL
 _contacts = p.getContactPoints  # positional (pybullet's keywords parse slower)
 _chain = itertools.chain.from_iterable
 _new = object.__new__
+_fromiter = np.fromiter
 
 
 def rotor_positions(arm: float) -> np.ndarray:
@@ -106,7 +107,8 @@ class World:
     # -- construction ---------------------------------------------------------------------
     def _build(self) -> None:
         prm, cid = self.params, self.cid
-        p.resetSimulation(physicsClientId=cid)
+        # a fresh DIRECT client (connected just before, __init__ alone builds): nothing for
+        # resetSimulation to clear
         p.setGravity(0, 0, -prm.gravity, physicsClientId=cid)
         p.setPhysicsEngineParameter(
             fixedTimeStep=self.dt,
@@ -487,9 +489,12 @@ def _world_state(view: StepView, parts: tuple) -> WorldState:
     # call, not 14
     n = len(seg_tension)
     end = 39 + n
-    flat = np.array(
-        (*rpos, *rq, *rv, *rw, *dpos, *dq, *dv, *dw, *rotors, *f_element, *f_drone,
-         *wind_force, *seg_tension, *first, *_chain(joints[1:])), dtype=float,
+    # np.fromiter straight from the sequences: no tuple of the ~100 floats in between (the same
+    # float64 values as np.array of them); count checks every length at once
+    flat = _fromiter(
+        _chain((rpos, rq, rv, rw, dpos, dq, dv, dw, rotors, f_element, f_drone, wind_force,
+                seg_tension, first, _chain(joints[1:]))),
+        float, end + 3 * n + 3,
     )  # fmt: skip
     # the frozen dataclass's own __init__ sets its 18 fields one object.__setattr__ at a time
     # (2 us); the same fields go in at once

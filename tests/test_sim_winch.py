@@ -290,3 +290,29 @@ def test_bad_winch_table_names_file_and_field(tmp_path, old, new, field):
     with pytest.raises(ScenarioError, match=rf"winch\.toml: {field}: ") as err:
         load_scenario(path)
     assert str(path) in str(err.value)
+
+
+def test_winch_state_is_the_frozen_dataclass_of_the_drum():
+    """World.view's per-step WinchState (built without the dataclass's __init__) equals the one
+    the constructor gives from the drum's values, field for field, and stays frozen."""
+    import dataclasses
+
+    from tetherkite.sim.state import WinchState
+
+    w, _ = _rig(5.0, 2.0)
+    w.set_winch_rate(0.3)
+    for _ in range(48):
+        w.step()
+    s = w.view().winch
+    drum = w.winch
+    expected = WinchState(
+        length=drum.length, speed=drum.speed, relaxed=drum.relaxed, broken=drum.broken,
+        break_t=drum.break_t, break_end=drum.break_end,
+    )  # fmt: skip
+    assert type(s) is WinchState
+    assert dataclasses.astuple(s)[:4] == dataclasses.astuple(expected)[:4]
+    assert s.speed > 0.0 and s.length > 5.0  # paying out: a state that moved
+    assert math.isnan(s.break_t) and s.break_end == expected.break_end == 0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.length = 1.0  # type: ignore[misc]
+    w.close()
