@@ -132,22 +132,6 @@ def mpc_params(params: AutopilotParams, physics: DronePhysics) -> MpcParams:
     )
 
 
-def _ned(v) -> np.ndarray:
-    """``frames.enu_to_ned`` of a state's float tuple (its finite check without numpy)."""
-    x, y, z = v
-    if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
-        return np.array(frames.swap_enu_ned(x, y, z))
-    return frames.enu_to_ned(v)  # its ValueError
-
-
-def _ned_floats(v) -> tuple[float, float, float]:
-    """``_ned`` as three floats."""
-    x, y, z = v
-    if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
-        return frames.swap_enu_ned(x, y, z)
-    return tuple(frames.enu_to_ned(v).tolist())  # its ValueError
-
-
 def _nan3() -> np.ndarray:
     return np.full(3, np.nan)
 
@@ -539,7 +523,7 @@ class DroneControl(VehicleControl):
         low-passed d/dt to the D term (MPC_VELD_LP) and the land detector reads it."""
         # per axis in floats: numpy's element-wise operations in the same order (the same bits),
         # one array for the result instead of five
-        vel = _ned_floats(s.vehicles[6])
+        vel = frames.swap_enu_ned(*frames.vec3_floats(s.vehicles[6], "enu vector"))
         dt = 0.0 if self._vel_t is None else now - self._vel_t
         prev = self._vel_prev
         if prev is not None and dt > 0.0:
@@ -566,8 +550,8 @@ class DroneControl(VehicleControl):
         self._pc_last = now
         dt = min(max(dt, 0.002), 0.04)  # PositionControl's dt, PX4 constrains it to 2..40 ms
         vehicles = s.vehicles
-        pos = _ned(vehicles[4])
-        vel = _ned(vehicles[6])
+        pos = frames.enu_to_ned(vehicles[4])
+        vel = frames.enu_to_ned(vehicles[6])
         # acc_lp is d/dt of the NED velocity (PX4's vel_dot, for the D term)
         est = VehicleState(pos, vel, self._acc_lp.copy(), self._yaw_ned())
         limits = Limits()

@@ -45,6 +45,11 @@ SIGNED_ONLY = frozenset(
 )
 
 
+# What a link counts in send_errors instead of raising: a value that cannot be packed (e.g. a
+# float beyond float32) must not stop the simulation
+UNPACKABLE = (OverflowError, ValueError, TypeError, struct.error)
+
+
 class UdpLink(MavlinkEndpoint):
     """The vehicle's end of one link: speaks first to ``dest_port``, then follows the answer.
 
@@ -117,7 +122,16 @@ class UdpLink(MavlinkEndpoint):
         simulation must not stop because one telemetry message is unsendable."""
         try:
             mavlink_codec.send(self.mav, msg)
-        except (OverflowError, ValueError, TypeError, struct.error):
+        except UNPACKABLE:
+            self.send_errors += 1
+
+    def send_fields(self, cls, fields) -> None:
+        """:meth:`send` of ``cls(*fields)`` without the message object
+        (tetherkite.common.mavlink_codec.send_fields: the same frame), unpackable values counted
+        in ``send_errors`` likewise."""
+        try:
+            mavlink_codec.send_fields(self.mav, cls, fields)
+        except UNPACKABLE:
             self.send_errors += 1
 
     def receive(self, max_datagrams: int = 256) -> list:

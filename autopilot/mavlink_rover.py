@@ -39,7 +39,7 @@ from tetherkite.autopilot.commander import Result
 from tetherkite.autopilot.paramtable import rover_entries
 from tetherkite.autopilot.rover import RoverControl
 from tetherkite.autopilot.setpoints import parse_position_target
-from tetherkite.autopilot.vehicle import Answer, Command, MavlinkVehicle, send_fields
+from tetherkite.autopilot.vehicle import Answer, Command, MavlinkVehicle
 from tetherkite.autopilot.winch_control import LIMIT_TOLERANCE, WinchMode
 from tetherkite.common import frames
 
@@ -151,7 +151,7 @@ class RoverMavlink(MavlinkVehicle):
                 self._send_notices()  # the step's notices first, as its update() came first
             fields = tether_fields(sample)
             for link in self.links:
-                send_fields(link, DEBUG_VECT, fields)
+                link.send_fields(DEBUG_VECT, fields)
         MavlinkVehicle.publish_due(self, now)  # not super(): a super object every physics step
 
     # -- telemetry out (each builder: the pymavlink constructor's arguments, vehicle.py) -------

@@ -36,7 +36,6 @@ module sits beside commander and the controllers.
 from __future__ import annotations
 
 import math
-import struct
 import time
 from typing import NamedTuple
 
@@ -45,7 +44,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from tetherkite.autopilot.clock import SimClock
 from tetherkite.autopilot.commander import Result
 from tetherkite.autopilot.control import VehicleControl
-from tetherkite.autopilot.link import UdpLink
+from tetherkite.autopilot.link import UNPACKABLE, UdpLink
 from tetherkite.autopilot.param_encoding import from_wire, to_wire
 from tetherkite.autopilot.paramtable import ParamTable
 from tetherkite.autopilot.setpoints import InvalidSetpoint
@@ -125,20 +124,6 @@ def message_name(msg_id: int) -> str | None:
 def message_class(name: str):
     """The pymavlink class of message ``name`` (common.xml's MAVLINK_MSG_ID_<name>)."""
     return mavlink2.mavlink_map[getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")]
-
-
-# What UdpLink.send counts in send_errors instead of raising: a value that cannot be packed
-# (e.g. a float beyond float32) must not stop the simulation
-UNPACKABLE = (OverflowError, ValueError, TypeError, struct.error)
-
-
-def send_fields(link: UdpLink, cls, fields) -> None:
-    """``link.send(cls(*fields))`` without the message object, unpackable values counted in
-    ``link.send_errors`` as UdpLink.send counts them."""
-    try:
-        mavlink_codec.send_fields(link.mav, cls, fields)
-    except UNPACKABLE:
-        link.send_errors += 1
 
 
 class MavlinkVehicle:
@@ -279,7 +264,7 @@ class MavlinkVehicle:
         if fields is not None:
             cls = self.classes[name]
             for lk in [link] if link is not None else self.links:
-                send_fields(lk, cls, fields)
+                lk.send_fields(cls, fields)
 
     def publish_due(self, now: float) -> None:
         """Send the control's notices, then on each link every stream due there at sim time
@@ -304,7 +289,7 @@ class MavlinkVehicle:
                 else:
                     fields = built[name] = builders[name]()
                 if fields is not None:
-                    try:  # send_fields(link, ...) inlined: one call less per message
+                    try:  # link.send_fields(...) inlined: one call less per message
                         pack_and_send(link.mav, classes[name], fields)
                     except UNPACKABLE:
                         link.send_errors += 1

@@ -40,10 +40,15 @@ Q_FRD_FLU = np.diag([1.0, -1.0, -1.0])
 def vec3_floats(v, name: str) -> tuple[float, float, float]:
     """A 3-vector's components as plain floats, checked finite (ValueError naming ``name``).
 
-    A float64 array of shape (3,), the common case, is checked with math.isfinite on its three
-    floats: a numpy reduction costs several times more on three numbers."""
+    A float64 array of shape (3,) or a tuple of three floats (pybullet's, the common cases) is
+    checked with math.isfinite on its three floats: a numpy reduction costs several times more
+    on three numbers."""
     if type(v) is np.ndarray and v.shape == (3,) and v.dtype == np.float64:
         x, y, z = v.tolist()
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
+            return x, y, z
+    elif type(v) is tuple and len(v) == 3 and all(type(c) is float for c in v):
+        x, y, z = v
         if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
             return x, y, z
     else:
@@ -252,13 +257,19 @@ def attitude_target_quaternion(phi: float, theta: float, psi: float) -> np.ndarr
     Eq. 3's rotation re-expressed between NED and FRD, so it is exact for any roll; for phi = 0
     it equals the MAVLink Z-Y-X Euler quaternion of (phi, -theta, pi/2 - psi).
     """
+    return np.array(attitude_target_quaternion_floats(phi, theta, psi))
+
+
+def attitude_target_quaternion_floats(phi: float, theta: float, psi: float) -> tuple:
+    """:func:`attitude_target_quaternion` as a tuple of floats (no array: the ground client's
+    setpoint at each tick)."""
     for name, v in (("phi", phi), ("theta", theta), ("psi", psi)):
         if not math.isfinite(v):
             raise ValueError(f"{name}: expected a finite angle in rad, got {v!r}")
     # P R Q in plain floats: each entry is one of R's, signed, and a zero one +0.0 as the
     # matrix products' sums (starting from +0.0) give it, so the quaternion has the same bits
     m = rows_enu_flu_to_ned_frd(paper_rotation_rows(phi, theta, psi))
-    return np.array(rows_to_quat_wxyz([v + 0.0 for v in m]))
+    return rows_to_quat_wxyz([v + 0.0 for v in m])
 
 
 def paper_euler_of_attitude_quaternion(q_wxyz) -> tuple[float, float, float]:

@@ -237,32 +237,40 @@ def pack(msg, mav) -> bytes:
     header = msg._header
     if header.msgId != msg_id:
         return msg.pack(mav)
-    payload = payload_of(msg)
-    # MAVLink 2 drops the payload's trailing zeros, keeping at least one byte (pymavlink's rule)
-    p = payload.rstrip(b"\x00") or payload[:1]
-    mlen = len(p)
     seq, src, comp = mav.seq, mav.srcSystem, mav.srcComponent
-    body = _H6.pack(mlen, 0, 0, seq, src, comp) + id_bytes + p
-    crc = mcrf4xx(extra, mcrf4xx(body))
-    frame = _MAGIC + body + _CRC.pack(crc)
+    frame, p, crc = _frame(payload_of(msg), id_bytes, extra, seq, src, comp)
     msg._payload = p
-    msg._header = _Header(msg_id, 0, 0, mlen, seq, src, comp)
+    msg._header = _Header(msg_id, 0, 0, len(p), seq, src, comp)
     msg._msgbuf = bytearray(frame)
     msg._crc = crc
     return frame
 
 
+def _frame(payload: bytes, id_bytes: bytes, extra: bytes, seq: int, src: int, comp: int):
+    """(frame, the payload as sent, CRC): MAVLink 2 drops the payload's trailing zeros, keeping
+    at least one byte (pymavlink's rule); header, message id, CRC-16/MCRF4XX over all after the
+    magic and the message's ``crc_extra``."""
+    p = payload.rstrip(b"\x00") or payload[:1]
+    body = _H6.pack(len(p), 0, 0, seq, src, comp) + id_bytes + p
+    crc = mcrf4xx(extra, mcrf4xx(body))
+    return _MAGIC + body + _CRC.pack(crc), p, crc
+
+
+def _sent(mav, frame: bytes) -> None:
+    """Hand ``frame`` to ``mav.file.write``, then count it and move the sequence number on, as
+    pymavlink's ``MAVLink.send`` does."""
+    mav.file.write(frame)
+    mav.seq = (mav.seq + 1) % 256
+    mav.total_packets_sent += 1
+    mav.total_bytes_sent += len(frame)
+
+
 def send(mav, msg) -> None:
-    """``mav.send(msg)``: pack, hand the frame to ``mav.file.write``, then count it and move the
-    sequence number on, as pymavlink's ``MAVLink.send`` does."""
+    """``mav.send(msg)``: pack, write, count (pymavlink's ``MAVLink.send``)."""
     if mav.send_callback is not None:
         mav.send(msg)
         return
-    buf = pack(msg, mav)
-    mav.file.write(buf)
-    mav.seq = (mav.seq + 1) % 256
-    mav.total_packets_sent += 1
-    mav.total_bytes_sent += len(buf)
+    _sent(mav, pack(msg, mav))
 
 
 class FieldMessage(tuple):
@@ -271,14 +279,6 @@ class FieldMessage(tuple):
     :meth:`message` builds the pymavlink message, :meth:`pack` is its ``pack``."""
 
     __slots__ = ()
-
-    @property
-    def cls(self):
-        return self[0]
-
-    @property
-    def fields(self) -> tuple:
-        return self[1]
 
     def message(self):
         """The pymavlink message ``cls(*fields)``."""
@@ -298,10 +298,7 @@ def pack_fields(mav, cls, fields) -> bytes:
     if enc is None or mav.signing.sign_outgoing:
         return pack(cls(*fields), mav)
     payload_of, id_bytes, extra = enc
-    payload = payload_of(*fields)
-    p = payload.rstrip(b"\x00") or payload[:1]
-    body = _H6.pack(len(p), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent) + id_bytes + p
-    return _MAGIC + body + _CRC.pack(mcrf4xx(extra, mcrf4xx(body)))
+    return _frame(payload_of(*fields), id_bytes, extra, mav.seq, mav.srcSystem, mav.srcComponent)[0]
 
 
 def send_fields(mav, cls, fields) -> None:
@@ -310,20 +307,10 @@ def send_fields(mav, cls, fields) -> None:
     counters; ``fields`` are the constructor's arguments (trailing extension fields may be left
     out). A value that cannot be packed raises as pymavlink's ``pack`` raises, before anything
     is written or counted."""
-    enc = _FIELD_ENCODERS[cls]
-    if enc is None or mav.send_callback is not None or mav.signing.sign_outgoing:
-        send(mav, cls(*fields))
+    if mav.send_callback is not None:
+        mav.send(cls(*fields))
         return
-    payload_of, id_bytes, extra = enc
-    payload = payload_of(*fields)
-    p = payload.rstrip(b"\x00") or payload[:1]
-    seq = mav.seq
-    body = _H6.pack(len(p), 0, 0, seq, mav.srcSystem, mav.srcComponent) + id_bytes + p
-    frame = _MAGIC + body + _CRC.pack(mcrf4xx(extra, mcrf4xx(body)))
-    mav.file.write(frame)
-    mav.seq = (seq + 1) % 256
-    mav.total_packets_sent += 1
-    mav.total_bytes_sent += len(frame)
+    _sent(mav, pack_fields(mav, cls, fields))
 
 
 def parse_datagram(mav, data: bytes, wanted=None, frames: list | None = None) -> list | None:

@@ -40,7 +40,6 @@ _ATTITUDE_MASK = (
 _ATTITUDE_MASK_NO_YAW_RATE = _ATTITUDE_MASK | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
 _SET_ATTITUDE_TARGET = mavlink.MAVLink_set_attitude_target_message
 _SET_POSITION_TARGET_LOCAL_NED = mavlink.MAVLink_set_position_target_local_ned_message
-_isfinite = math.isfinite
 
 
 def attitude_target(
@@ -53,19 +52,7 @@ def attitude_target(
     """SET_ATTITUDE_TARGET for the paper attitude (φ, θ, ψ) [rad], thrust 0..1, yaw rate [rad/s,
     counter-clockwise about Z_W] or None, as its class and constructor arguments (the link packs
     them without the message object; ``.message()`` builds it)."""
-    phi, theta, psi = attitude
-    if not (_isfinite(phi) and _isfinite(theta) and _isfinite(psi)):
-        frames.attitude_target_quaternion(phi, theta, psi)  # raises its ValueError
-    # frames.attitude_target_quaternion's floats (its array's elements, each float() the same
-    # bits), without the array
-    q = list(
-        frames.rows_to_quat_wxyz(
-            [
-                v + 0.0
-                for v in frames.rows_enu_flu_to_ned_frd(frames.paper_rotation_rows(phi, theta, psi))
-            ]
-        )
-    )
+    q = list(frames.attitude_target_quaternion_floats(*attitude))
     if yaw_rate is None:
         mask, body_yaw_rate = _ATTITUDE_MASK_NO_YAW_RATE, 0.0
     else:

@@ -195,12 +195,17 @@ def test_send_writes_counts_and_moves_the_sequence_on_as_mav_send():
     )
 
 
-def test_a_signing_link_sends_pymavlinks_signed_frames():
-    key = bytes(range(32))
+def _signing_pair():
+    """Two links signing alike (key, link id 3, one timestamp): pymavlink's and ours."""
     ref, ours = _mav(1, 1), _mav(1, 1)
     for mav in (ref, ours):
         s = mav.signing
-        s.secret_key, s.sign_outgoing, s.link_id, s.timestamp = key, True, 3, 123456789
+        s.secret_key, s.sign_outgoing, s.link_id, s.timestamp = bytes(range(32)), True, 3, 123456789
+    return ref, ours
+
+
+def test_a_signing_link_sends_pymavlinks_signed_frames():
+    ref, ours = _signing_pair()
     for i in range(5):
         msg = mavlink2.MAVLink_attitude_message(i, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
         ref.send(msg)
@@ -244,11 +249,7 @@ def test_send_fields_writes_mav_sends_frames_without_the_message_object(cls):
 
 
 def test_send_fields_on_a_signing_link_or_with_a_callback_sends_pymavlinks_frames():
-    key = bytes(range(32))
-    ref, ours = _mav(1, 1), _mav(1, 1)
-    for mav in (ref, ours):
-        s = mav.signing
-        s.secret_key, s.sign_outgoing, s.link_id, s.timestamp = key, True, 3, 123456789
+    ref, ours = _signing_pair()
     for i in range(3):
         fields = (i, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
         ref.send(mavlink2.MAVLink_attitude_message(*fields))
