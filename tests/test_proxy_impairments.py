@@ -50,11 +50,12 @@ class _Receiver(threading.Thread):
 
 
 def _relay(imp: Impairment, n: int, spacing_s: float, seed: int = 1, reverse=None):
-    """Send n numbered datagrams sim -> proxy -> client; return (received, proxy snapshot)."""
+    """Send n numbered datagrams sim -> proxy -> client; return (received, proxy snapshot,
+    the proxy's departures: its trace of what it drew and when it sent)."""
     client = _udp()
     sim = _udp()
     receiver = _Receiver(client, quiet_s=0.4)
-    with UdpProxy((LOOP, 0), client.getsockname(), imp, reverse, seed=seed) as proxy:
+    with UdpProxy((LOOP, 0), client.getsockname(), imp, reverse, seed=seed, trace=True) as proxy:
         receiver.start()
         for i in range(n):
             sim.sendto(struct.pack(_FMT, i, time.time()) + b"x" * 20, proxy.listen_address)
@@ -64,15 +65,40 @@ def _relay(imp: Impairment, n: int, spacing_s: float, seed: int = 1, reverse=Non
         receiver.join()
         got = receiver.got
         snap = proxy.snapshot()
+        departures = list(proxy.departures)
     client.close()
     sim.close()
     assert snap["forward"]["received"] == n, "kernel dropped datagrams: the test is invalid"
-    return got, snap
+    return got, snap, departures
+
+
+EXTRA_MEDIAN_MS = 1.5
+
+
+def _drawn_and_extra_ms(got, departures):
+    """Per datagram (by sequence number): the delay the proxy scheduled (due - arrival at the
+    proxy) and what the machine added on top of it end to end (the proxy's own lateness, the
+    loopback, the receiving thread's wake-up).
+
+    The schedule is the impairment and is judged exactly; the extra is this shared machine's
+    scheduling noise, judged only on its median (its tail is measured by bench/proxy.py). The
+    bound on that median, EXTRA_MEDIAN_MS, is the tolerance the mean had when it was judged end to
+    end: the proxy's timer (epoll) rounds its waits up to the millisecond, so about 0.5 ms of it
+    is the design's."""
+    # the sender is one socket on loopback: the proxy receives in sequence order
+    assert sorted(d.arrival_index for d in departures) == sorted(s for s, _, _ in got)
+    drawn = {d.arrival_index: (d.due - d.arrived) * 1000.0 for d in departures}
+    seqs = [s for s, _, _ in got]
+    scheduled = np.array([drawn[s] for s in seqs])
+    measured = np.array([(r - s) * 1000.0 for _, s, r in got])
+    late_ms = np.array([(d.sent - d.due) * 1000.0 for d in departures])
+    assert late_ms.min() >= 0.0, "the proxy sent a datagram before its due time"
+    return scheduled, measured - scheduled, late_ms
 
 
 def test_loss_rate_matches_setting_within_binomial_bounds():
     n, p = 5000, 0.10
-    got, snap = _relay(Impairment(loss_pct=10.0), n, spacing_s=0.0001)
+    got, snap, _ = _relay(Impairment(loss_pct=10.0), n, spacing_s=0.0001)
     lost = n - len(got)
     sigma = np.sqrt(p * (1 - p) / n)
     assert abs(lost / n - p) < 4 * sigma, f"loss {lost / n:.4f} vs {p}"
@@ -81,45 +107,56 @@ def test_loss_rate_matches_setting_within_binomial_bounds():
 
 
 def test_delay_and_uniform_jitter_distribution():
-    # 20 ± 10 ms uniform: every datagram between 10 and 30 ms (plus scheduling lateness)
+    # 20 ± 10 ms uniform: every datagram scheduled between 10 and 30 ms after it arrived
     imp = Impairment(delay_ms=20.0, jitter_ms=10.0, keep_order=False)
-    got, _ = _relay(imp, 600, spacing_s=0.002)
-    assert len(got) == 600
-    d_ms = np.array([(r - s) * 1000.0 for _, s, r in got])
-    assert d_ms.min() >= 10.0 - 0.2, f"a datagram left early: {d_ms.min():.2f} ms"
-    assert np.percentile(d_ms, 99) <= 30.0 + 3.0, f"p99 {np.percentile(d_ms, 99):.2f} ms"
-    assert abs(d_ms.mean() - 20.0) < 1.5, f"mean {d_ms.mean():.2f} ms"
-    # uniform on ±10 ms has standard deviation 10 / sqrt(3) = 5.77 ms
-    assert abs(d_ms.std() - 10.0 / np.sqrt(3.0)) < 0.8, f"std {d_ms.std():.2f} ms"
+    got, snap, departures = _relay(imp, 600, spacing_s=0.002)
+    assert len(got) == 600 and snap["forward"]["forwarded"] == 600
+    scheduled, extra, late = _drawn_and_extra_ms(got, departures)
+    assert 10.0 <= scheduled.min() and scheduled.max() <= 30.0
+    # uniform on ±10 ms: mean 20 ms (standard error 0.24 ms), standard deviation 10 / sqrt(3)
+    # = 5.77 ms (standard error 0.11 ms)
+    assert abs(scheduled.mean() - 20.0) < 1.0, f"mean {scheduled.mean():.2f} ms"
+    assert abs(scheduled.std() - 10.0 / np.sqrt(3.0)) < 0.5, f"std {scheduled.std():.2f} ms"
+    # carried out: never early end to end, and on time but for the machine's noise
+    assert extra.min() >= -0.2, f"a datagram arrived {-extra.min():.2f} ms early"
+    assert np.median(extra) <= EXTRA_MEDIAN_MS, f"median lateness {np.median(extra):.2f} ms"
+    assert np.median(late) <= EXTRA_MEDIAN_MS and snap["forward"]["late"] == int(np.sum(late > 2.0))
     # jitter larger than the spacing reorders some datagrams, as netem does
     seqs = [s for s, _, _ in got]
     assert seqs != sorted(seqs)
+    assert snap["forward"]["out_of_order"] > 0
 
 
 def test_normal_jitter_standard_deviation():
     imp = Impairment(delay_ms=30.0, jitter_ms=5.0, jitter_dist="normal", keep_order=False)
-    got, _ = _relay(imp, 600, 0.002)
-    d_ms = np.array([(r - s) * 1000.0 for _, s, r in got])
-    assert abs(d_ms.mean() - 30.0) < 1.5, f"mean {d_ms.mean():.2f} ms"
-    assert abs(d_ms.std() - 5.0) < 0.8, f"std {d_ms.std():.2f} ms"
+    got, _, departures = _relay(imp, 600, 0.002)
+    scheduled, extra, _ = _drawn_and_extra_ms(got, departures)
+    # standard errors: mean 0.20 ms, standard deviation 0.14 ms
+    assert abs(scheduled.mean() - 30.0) < 1.0, f"mean {scheduled.mean():.2f} ms"
+    assert abs(scheduled.std() - 5.0) < 0.6, f"std {scheduled.std():.2f} ms"
+    assert extra.min() >= -0.2 and np.median(extra) <= EXTRA_MEDIAN_MS
 
 
 def test_jitter_keeps_order_by_default_and_only_varies_the_delay():
     # 5 ms spacing, 20 +- 10 ms: without the order rule about a third would overtake
-    got, snap = _relay(Impairment(delay_ms=20.0, jitter_ms=10.0), 400, spacing_s=0.005)
+    got, snap, departures = _relay(Impairment(delay_ms=20.0, jitter_ms=10.0), 400, spacing_s=0.005)
     seqs = [s for s, _, _ in got]
     assert seqs == list(range(400)) and snap["forward"]["out_of_order"] == 0
-    d_ms = np.array([(r - s) * 1000.0 for _, s, r in got])
-    assert d_ms.min() >= 10.0 - 0.2
-    assert np.percentile(d_ms, 99) <= 30.0 + 3.0, f"p99 {np.percentile(d_ms, 99):.2f} ms"
-    # waiting for a later-drawn predecessor only ever adds delay: the mean is above 20 ms
-    assert 20.0 - 0.5 <= d_ms.mean() <= 26.0, f"mean {d_ms.mean():.2f} ms"
-    assert d_ms.std() > 3.0  # still jittered
+    by_arrival = sorted(departures, key=lambda d: d.arrival_index)
+    dues = [d.due for d in by_arrival]
+    assert dues == sorted(dues), "a datagram was scheduled before its predecessor"
+    scheduled, extra, _ = _drawn_and_extra_ms(got, departures)
+    # waiting for a predecessor drawn later only ever adds delay, and that predecessor was due
+    # at most 30 ms after its own, earlier arrival: the schedule stays within 10..30 ms
+    assert 10.0 <= scheduled.min() and scheduled.max() <= 30.0
+    assert 20.0 - 0.5 <= scheduled.mean() <= 26.0, f"mean {scheduled.mean():.2f} ms"
+    assert scheduled.std() > 3.0  # still jittered
+    assert extra.min() >= -0.2 and np.median(extra) <= EXTRA_MEDIAN_MS
 
 
 def test_duplication_rate_and_counters():
     n = 4000
-    got, snap = _relay(Impairment(dup_pct=5.0), n, spacing_s=0.0001)
+    got, snap, _ = _relay(Impairment(dup_pct=5.0), n, spacing_s=0.0001)
     seqs = [s for s, _, _ in got]
     dups = len(seqs) - len(set(seqs))
     assert set(seqs) == set(range(n)), "duplication must not lose anything"
@@ -130,7 +167,7 @@ def test_duplication_rate_and_counters():
 
 def test_reordering_holds_back_exactly_one_slot():
     n = 2000
-    got, snap = _relay(Impairment(reorder_pct=5.0), n, spacing_s=0.0005)
+    got, snap, _ = _relay(Impairment(reorder_pct=5.0), n, spacing_s=0.0005)
     seqs = [s for s, _, _ in got]
     assert sorted(seqs) == list(range(n)), "reordering must neither lose nor duplicate"
     held = snap["forward"]["reordered"]

@@ -26,6 +26,13 @@ Per datagram, in this order:
    right after the next datagram of the same direction, or `reorder_hold_ms` after its own
    departure time if no datagram follows in that time.
 
+The proxy keeps time with its selector, whose waits (epoll) are rounded up to the millisecond: a
+datagram leaves 0-1 ms after its due time, plus the thread's wake-up. `late` counts datagrams sent
+more than `LATE_S` after their due time (a loaded machine makes the link worse than asked). With
+`trace=True` the proxy also keeps one `Departure` per datagram sent (arrival, due and send times
+on `time.monotonic()`), so that a test or a user can tell the impairment that was drawn from the
+lateness of the machine that carried it out.
+
 Use it from tests as a context manager (it runs in a daemon thread)::
 
     with UdpProxy(("127.0.0.1", 0), ("127.0.0.1", 24540), Impairment(loss_pct=10), seed=1) as p:
@@ -49,6 +56,7 @@ import sys
 import threading
 import time
 from dataclasses import asdict, dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -57,6 +65,9 @@ from tetherkite.common.endpoint import parse_address, read_datagram, udp_socket
 DIRECTIONS = ("forward", "reverse")
 # bursts of fuzz or telemetry must not be lost in the kernel before the impairment
 _RCVBUF = 4 * 1024 * 1024
+# a datagram sent later than this after its due time counts as `late`: the machine, not the
+# impairment, added the difference
+LATE_S = 0.002
 
 
 def _check_range(name: str, value: float, low: float, high: float) -> float:
@@ -109,10 +120,24 @@ class Counters:
     reordered: int = 0
     forwarded: int = 0
     out_of_order: int = 0
+    late: int = 0  # sent more than LATE_S after its due time
     unroutable: int = 0  # reverse datagrams before any sim had spoken: nowhere to send them
 
     def as_dict(self) -> dict[str, int]:
         return asdict(self)
+
+
+class Departure(NamedTuple):
+    """One datagram sent (kept with `trace=True`); times in seconds on `time.monotonic()`.
+
+    `due - arrived` is the delay the impairment drew (with the order and reordering rules applied),
+    `sent - due` the proxy's own lateness."""
+
+    direction: str
+    arrival_index: int  # 0-based count of the datagrams received in this direction
+    arrived: float
+    due: float
+    sent: float
 
 
 @dataclass(order=True)
@@ -122,6 +147,7 @@ class _Pending:
     direction: str = field(compare=False)
     data: bytes = field(compare=False)
     arrival_index: int = field(compare=False)
+    arrived: float = field(compare=False)
     cancelled: bool = field(default=False, compare=False)
 
 
@@ -135,9 +161,11 @@ class UdpProxy:
         impairment: Impairment | None = None,
         reverse_impairment: Impairment | None = None,
         seed: int = 0,
+        trace: bool = False,
     ) -> None:
         """`impairment` applies to the forward direction and, unless `reverse_impairment` is
-        given, to the reverse one too."""
+        given, to the reverse one too; `trace` keeps a `Departure` per datagram sent in
+        `departures` (memory grows with the traffic: for tests and short measurements)."""
         forward_imp = impairment or Impairment()
         self.impairments = {
             "forward": forward_imp,
@@ -158,6 +186,7 @@ class UdpProxy:
         self._last_sent_arrival = {d: -1 for d in DIRECTIONS}
         self._last_due = {d: -math.inf for d in DIRECTIONS}
         self._held: dict[str, _Pending | None] = {d: None for d in DIRECTIONS}
+        self.departures: list[Departure] | None = [] if trace else None
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
@@ -238,25 +267,27 @@ class UdpProxy:
             if imp.keep_order:
                 due = max(due, self._last_due[direction])
                 self._last_due[direction] = due
-            entry = self._push(direction, data, due, arrival)
+            entry = self._push(direction, data, due, arrival, now)
             if u_dup * 100.0 < imp.dup_pct:
                 counters.duplicated += 1
-                self._push(direction, data, due, arrival)
+                self._push(direction, data, due, arrival, now)
             held = self._held[direction]
             if held is not None and not held.cancelled:
                 # the held datagram departs right after this one: one slot late
                 held.cancelled = True
-                self._push(direction, held.data, max(due, now), held.arrival_index)
+                self._push(direction, held.data, max(due, now), held.arrival_index, held.arrived)
             self._held[direction] = None
             if u_reorder * 100.0 < imp.reorder_pct:
                 counters.reordered += 1
                 entry.cancelled = True
                 self._held[direction] = self._push(
-                    direction, data, due + imp.reorder_hold_ms / 1000.0, arrival
+                    direction, data, due + imp.reorder_hold_ms / 1000.0, arrival, now
                 )
 
-    def _push(self, direction: str, data: bytes, due: float, arrival: int) -> _Pending:
-        entry = _Pending(due, next(self._order), direction, data, arrival)
+    def _push(
+        self, direction: str, data: bytes, due: float, arrival: int, arrived: float
+    ) -> _Pending:
+        entry = _Pending(due, next(self._order), direction, data, arrival, arrived)
         heapq.heappush(self._queue, entry)
         return entry
 
@@ -286,8 +317,15 @@ class UdpProxy:
                 sock.sendto(entry.data, dest)
             except OSError:
                 continue  # a full buffer or an unreachable peer is loss, as on a real link
+            sent = time.monotonic()
             with self._lock:
                 counters.forwarded += 1
+                if sent - entry.due > LATE_S:
+                    counters.late += 1
+                if self.departures is not None:
+                    self.departures.append(
+                        Departure(direction, entry.arrival_index, entry.arrived, entry.due, sent)
+                    )
 
 
 # -- command line ---------------------------------------------------------------------------------
