@@ -49,9 +49,11 @@ from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
 MEMORY_DRIVER = """
 import sys
 from pathlib import Path
-import tetherkite.autopilot.simulator, tetherkite.mission.offboard  # noqa: F401
-from tetherkite.app.inprocess import run_in_process
-from tetherkite.app.scenario import load_scenario
+from tetherkite.common.startup import collector_paused
+with collector_paused():  # as `tetherkite run` imports them (tetherkite.common.startup)
+    import tetherkite.autopilot.simulator, tetherkite.mission.offboard  # noqa: F401
+    from tetherkite.app.inprocess import run_in_process
+    from tetherkite.app.scenario import load_scenario
 run_dir = Path(sys.argv[1])
 scenario = load_scenario(run_dir / "scenario.toml")
 print("up", flush=True)

@@ -11,6 +11,8 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 
+from tetherkite.common.startup import collector_paused
+
 Main = Callable[[list[str]], int]
 
 
@@ -98,7 +100,9 @@ def main(argv: list[str] | None = None) -> int:
     if name not in COMMANDS:
         print(f"tetherkite: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
-    return int(COMMANDS[name][0]()(rest) or 0)
+    with collector_paused():  # the sub-command's imports (tetherkite.common.startup)
+        command = COMMANDS[name][0]()
+    return int(command(rest) or 0)
 
 
 if __name__ == "__main__":

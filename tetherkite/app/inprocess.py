@@ -37,6 +37,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from tetherkite.common.startup import collector_paused
 from tetherkite.common.transport import MemoryNetwork
 
 # The client's addresses on the memory network: PX4 SITL's offboard ports, as over UDP
@@ -79,9 +80,10 @@ def run_in_process(
     ``mission_rc`` (0, or 1 when that side raised: its traceback is in its stderr file),
     ``wall_s``; and ``lockstep_timeouts``. ``on_progress(t, rtf)`` is called about twice a
     second of wall time; past ``timeout`` wall seconds :class:`RunFailed` is raised."""
-    from tetherkite.autopilot.simulator import Simulator
-    from tetherkite.mission.offboard import OffboardMission
-    from tetherkite.mission.scenario_reader import load_mission_config
+    with collector_paused():  # first use imports pybullet, pymavlink's dialect, the client
+        from tetherkite.autopilot.simulator import Simulator
+        from tetherkite.mission.offboard import OffboardMission
+        from tetherkite.mission.scenario_reader import load_mission_config
 
     run_dir = Path(run_dir)
     timeout = timeout if timeout is not None else 120.0 + 20.0 * scenario.duration
