@@ -20,7 +20,14 @@ CPU: ``sim_s_per_cpu_s`` is the scenario's simulated seconds per CPU second (use
 summed over every process of the run, start-up and imports included (getrusage of the waited-for
 children): what bounds a sweep on many cores.
 
-    python bench/loop.py [SCENARIO] [--repeat N]
+    python bench/loop.py [SCENARIO] [--repeat N] [--no-compile]
+
+Bytecode: an installed package has its modules' bytecode compiled (pip compiles at install), but
+an editable checkout under ``PYTHONDONTWRITEBYTECODE=1`` (as on this project's machine) compiles
+every module it imports at each process start, ~90 ms of CPU for our ~70 modules. So that the
+figures are an installed package's, the script first compiles the checkout's bytecode
+(``python -m compileall``, written to its ``__pycache__`` folders); ``--no-compile`` measures the
+checkout as it is.
 
 Prints a table (best and range of N), then as its last line, for the default (memory) path,
 `{"closed_loop_rtf": ..., "bare_physics_rtf": ..., "overhead_ratio": ..., "sim_s_per_cpu_s": ...,
@@ -147,11 +154,26 @@ def bare_seconds(scenario: Path) -> float:
         world.close()
 
 
+PACKAGE_DIRS = ("autopilot", "common", "mission", "sim", "tetherkite")
+
+
+def compile_bytecode() -> None:
+    """The checkout's bytecode, as an installed package has it (see the module doc)."""
+    # the real folders: compileall does not follow tetherkite/'s links to them
+    dirs = [str(ROOT / d) for d in PACKAGE_DIRS]
+    subprocess.run([sys.executable, "-m", "compileall", "-q", *dirs], check=True)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default="paper-fuzzy")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument(
+        "--no-compile", action="store_true", help="do not compile the checkout's bytecode first"
+    )
     args = ap.parse_args()
+    if not args.no_compile:
+        compile_bytecode()
     scenario = scenario_path(args.scenario)
     scen = load_scenario(scenario)
     duration = scen.duration
@@ -169,6 +191,8 @@ def main() -> int:
     bare_rtf = duration / min(bare)
     fig = {}
     print(f"scenario {scenario.stem}, {duration:g} s of sim time, {len(bare)} runs interleaved")
+    bytecode = "as it was" if args.no_compile else "compiled first (python -m compileall)"
+    print(f"bytecode: {bytecode}")
     print(f"{'':<26}{'wall s':>8}{'real-time x (range)':>22}{'sim s / CPU s (range)':>24}")
     cases = (
         ("udp", "closed loop, udp (2 proc)"),
