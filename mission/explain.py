@@ -75,11 +75,6 @@ WORDS: dict[str, dict[str, dict[str, str]]] = {
 }
 
 
-def _dominant(mu: list[float], terms: list[str]) -> tuple[str, float]:
-    k = mu.index(max(mu))  # the first of the largest, as max(range(n), key=mu.__getitem__)
-    return terms[k], mu[k]
-
-
 def sentence(axis: str, t1: str, d1: float, t2: str, d2: float, out_term: str) -> str:
     """One sentence from the dominant terms, e.g. '... (PL 0.8) but ... (NL 0.6): hold pitch (Z)'.
 
@@ -115,10 +110,15 @@ def _decision(compiled: CompiledFuzzy, mu1, mu2, firing, output: float, top: int
     """(the top rules' indices, the output term, the sentence) of one evaluation."""
     # stable descending order, as np.argsort(-firing, kind="stable") (reverse keeps stability)
     order = sorted(range(len(firing)), key=firing.__getitem__, reverse=True)[:top]
-    out_term, _ = _dominant(_output_memberships(compiled, output), compiled.out_terms)
-    t1, d1 = _dominant(mu1, compiled.terms1)
-    t2, d2 = _dominant(mu2, compiled.terms2)
-    return order, out_term, sentence(compiled.name, t1, d1, t2, d2, out_term)
+    # each dominant term is the first of the largest, as max(range(n), key=mu.__getitem__)
+    mu_out = _output_memberships(compiled, output)
+    out_term = compiled.out_terms[mu_out.index(max(mu_out))]
+    k1 = mu1.index(max(mu1))
+    k2 = mu2.index(max(mu2))
+    text = sentence(
+        compiled.name, compiled.terms1[k1], mu1[k1], compiled.terms2[k2], mu2[k2], out_term
+    )
+    return order, out_term, text
 
 
 def _activation(compiled: CompiledFuzzy, firing: list[float]) -> list[list[float]]:
@@ -170,25 +170,23 @@ def explain_json(
     template, rule_json, cell_rule = tpl
     order, out_term, text = _decision(compiled, mu1, mu2, firing, output, top)
     # the activation grid row by row: each cell its rule's firing, 0.0 where no rule is
-    cells = list(map([*firing, 0.0].__getitem__, cell_rule))
-    vals = [float(x[0]), float(x[1]), *mu1, *mu2, *cells]
-    vals += map(firing.__getitem__, order)
-    vals += cuts
-    vals.append(output)
-    uniq = set(vals)
+    head = [float(x[0]), float(x[1]), *mu1, *mu2, *map([*firing, 0.0].__getitem__, cell_rule)]
+    tops = list(map(firing.__getitem__, order))
+    uniq = {*head, *tops, *cuts, output}  # the numbers in the text's order: the same set
     if not math.isfinite(sum(uniq)):
         return None  # NaN or inf (or an overflowing sum): the caller encodes the dict
     memo = dict(zip(uniq, map(repr, uniq), strict=True))
-    strs = list(map(memo.__getitem__, vals))
+    get = memo.__getitem__
     if 0.0 in memo:  # 0.0 and -0.0 are one key: each zero keeps its own sign
-        strs = [repr(v) if v == 0.0 else t for v, t in zip(vals, strs, strict=True)]
-    n_head = 2 + len(mu1) + len(mu2) + len(cells)
-    args = strs[:n_head]
-    for r, s in zip(order, strs[n_head : n_head + len(order)], strict=True):
-        args += (rule_json[r], s)
-    args += strs[n_head + len(order) :]
-    args.insert(len(args) - 1, _ENC(out_term))
-    args.append(_ENC(text))
+
+        def get(v, memo=memo):
+            return repr(v) if v == 0.0 else memo[v]
+
+    args = list(map(get, head))
+    for r, f in zip(order, tops, strict=True):
+        args += (rule_json[r], get(f))
+    args += map(get, cuts)
+    args += (_ENC(out_term), get(output), _ENC(text))
     return template % tuple(args)
 
 

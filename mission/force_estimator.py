@@ -17,6 +17,8 @@ The arithmetic is filterpy 2.0's ``KalmanFilter`` (``predict``; ``update`` with 
 of P; ``Q_continuous_white_noise``): the same numpy calls in the same order, so bit for bit its
 numbers (tests/test_force_estimator_exact.py compares them), without its per-call bookkeeping
 (prior and posterior copies, ``deepcopy`` of z, shape checks): 35 instead of 57 µs a sample.
+The intermediate products go to buffers kept on the estimator (``out=``: the same BLAS and ufunc
+calls on the same shapes, without an allocation each); ``x`` and ``P`` are new arrays each sample.
 Where a product only picks entries (H x, P H', H P H': H selects the forces) it is the slice, and
 the innovation covariance S, diagonal because the axes never couple, is inverted as LAPACK
 inverts a diagonal matrix, by its reciprocals (``numpy.linalg.inv`` stays for any other S).
@@ -63,18 +65,39 @@ class ForceEstimator:
         self.x = np.zeros((6, 1))
         self.P = np.kron(np.eye(3), np.diag([r2, self.cfg.initial_rate_std**2]))
         self.R = np.eye(3) * r2
-        self._models: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._models: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        # scratch for the intermediate products (np.dot/np.add with out=: the same BLAS and
+        # ufunc calls on the same shapes, without an allocation each); x and P stay new arrays
+        self._fp = np.empty((6, 6))
+        self._pp = np.empty((6, 6))
+        self._pp_ht = self._pp[:, 0::2]  # P H' of the predicted P (a view of its columns)
+        self._pp_hht = self._pp_ht[0::2]  # H P H'
+        self._xp = np.empty((6, 1))
+        self._y = np.empty((3, 1))
+        self._y_flat = self._y.reshape(3)
+        self._inv = np.empty(3)
+        self._s = np.empty((3, 3))
+        self._k = np.empty((6, 3))
+        self._k_t = self._k.T
+        self._ky = np.empty((6, 1))
+        self._kh = np.empty((6, 6))
+        self._kh_t = self._kh.T
+        self._a = np.empty((6, 6))
+        self._b = np.empty((6, 6))
+        self._kr = np.empty((6, 3))
+        self._krk = np.empty((6, 6))
         self.t_last: float | None = None
         self.samples = 0
         self.rejected = 0
 
-    def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """(F, Q) over an interval dt, cached: the load cell's interval hardly ever changes."""
+    def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(F, F', Q) over an interval dt, cached: the load cell's interval hardly ever changes."""
         model = self._models.get(dt)
         if model is None:
             f = np.array([[1.0, dt], [0.0, 1.0]])
             q = q_continuous_white_noise(dt, self.cfg.process_noise)
-            model = (np.kron(np.eye(3), f), np.kron(np.eye(3), q))
+            big_f = np.kron(np.eye(3), f)
+            model = (big_f, big_f.T, np.kron(np.eye(3), q))
             if len(self._models) < 64:
                 self._models[dt] = model
         return model
@@ -91,7 +114,13 @@ class ForceEstimator:
         with non-finite values; those are dropped rather than corrupting the filter.
         """
         lc = loadcell_force
-        if type(lc) is tuple and len(lc) == 3 and all(type(c) is float for c in lc):
+        if (
+            type(lc) is tuple
+            and len(lc) == 3
+            and type(lc[0]) is float
+            and type(lc[1]) is float
+            and type(lc[2]) is float
+        ):
             # three floats (the control step's): F^m = -F_lc in plain floats, the same bits
             z0, z1, z2 = -lc[0], -lc[1], -lc[2]
         else:
@@ -99,7 +128,10 @@ class ForceEstimator:
             if z.shape != (3,):
                 raise ValueError(f"loadcell_force: expected 3 numbers (N, W frame), got {z.shape}")
             z0, z1, z2 = z.tolist()  # math.isfinite on 3 floats: a numpy reduction costs more
-        if not (math.isfinite(t) and math.isfinite(z0) and math.isfinite(z1) and math.isfinite(z2)):
+        # a finite sum means four finite terms (an inf or NaN makes it inf or NaN); else each
+        if not math.isfinite(t + z0 + z1 + z2) and not (
+            math.isfinite(t) and math.isfinite(z0) and math.isfinite(z1) and math.isfinite(z2)
+        ):
             self.rejected += 1
             return False
         if self.t_last is None:
@@ -111,28 +143,42 @@ class ForceEstimator:
         if dt < 0.0:
             self.rejected += 1
             return False
-        dot = np.dot
+        dot, add = np.dot, np.add
         x, P, R = self.x, self.P, self.R
         if dt > 0.0:  # predict: x = F x, P = F P F' + Q (filterpy's alpha_sq is 1)
-            f, q = self._model(dt)
-            x = dot(f, x)
-            P = dot(dot(f, P), f.T) + q
+            f, f_t, q = self._models.get(dt) or self._model(dt)
+            x = dot(f, x, self._xp)
+            P = add(dot(dot(f, P, self._fp), f_t, self._pp), q, self._pp)
+            PHT, HPHT = self._pp_ht, self._pp_hht
+        else:
+            PHT = P[:, 0::2]
+            HPHT = PHT[0::2]
         # update, P in the Joseph form: P = (I - K H) P (I - K H)' + K R K'
         # H only selects the forces: H x, P H' and H (P H') are those rows and columns (exact)
         x0, _, x2, _, x4, _ = x.ravel().tolist()
-        y = np.array([[z0 - x0], [z1 - x2], [z2 - x4]])  # z - H x, one subtraction each
-        PHT = P[:, 0::2]
-        S = PHT[0::2] + R
+        y, y_flat = self._y, self._y_flat  # z - H x, one subtraction each
+        y_flat[0] = z0 - x0
+        y_flat[1] = z1 - x2
+        y_flat[2] = z2 - x4
+        S = add(HPHT, R, self._s)
         s00, s01, s02, s10, s11, s12, s20, s21, s22 = S.ravel().tolist()
         if s01 == s02 == s10 == s12 == s20 == s21 == 0.0:
             # S is diagonal (the axes never couple): LAPACK's inverse of a diagonal matrix is
             # the reciprocals, and each entry of P H' S^-1 is one product (exact in any order)
-            K = PHT * np.array([1.0 / s00, 1.0 / s11, 1.0 / s22])
+            inv = self._inv
+            inv[0] = 1.0 / s00
+            inv[1] = 1.0 / s11
+            inv[2] = 1.0 / s22
+            K = np.multiply(PHT, inv, self._k)
         else:
-            K = dot(PHT, np.linalg.inv(S))
-        self.x = x + dot(K, y)
-        I_KH = _I - dot(K, _H)
-        self.P = dot(dot(I_KH, P), I_KH.T) + dot(dot(K, R), K.T)
+            K = dot(PHT, np.linalg.inv(S), self._k)
+        self.x = x + dot(K, y, self._ky)
+        # K is self._k and I - K H self._kh: their transposes are the views kept on them
+        I_KH = np.subtract(_I, dot(K, _H, self._kh), self._kh)
+        self.P = add(
+            dot(dot(I_KH, P, self._a), self._kh_t, self._b),
+            dot(dot(K, R, self._kr), self._k_t, self._krk),
+        )
         self.t_last = t
         self.samples += 1
         return True

@@ -137,7 +137,8 @@ class _BufferedLog:
 
 
 # what may be left of a row's numeric cells once their reprs are joined and None and nan removed
-_NUMERIC_TEXT = str.maketrans("", "", "0123456789.-+einf,")
+# (deleted from the ASCII bytes: bytes.translate is a table in C, str.translate a dict per char)
+_NUMERIC_TEXT = b"0123456789.-+einf,"
 # a cell holding one of ",", '"', "\r", "\n" is quoted by csv (_csv_line checks for them)
 
 
@@ -148,13 +149,18 @@ def _csv_line(row: list) -> str:
     NaN (repr "None", "nan") then emptied: exact for floats, ints and None, which is all a flight
     logs there; anything else (a numpy scalar's repr, a bool, a string) leaves characters other
     than a number's, and the row goes through ``csv.writer`` instead."""
-    head = [_cell(row[0]), _cell(row[1]), _cell(row[2])]
-    head = [h if type(h) is str else str(h) for h in head]
+    t, mode, armed = row[0], row[1], row[2]
+    if type(t) is float and t == t and type(mode) is str and type(armed) is bool:
+        first = f"{t!r},{mode},{1 if armed else 0}"  # what _cell and str make of the three
+    else:
+        head = [_cell(t), _cell(mode), _cell(armed)]
+        head = [h if type(h) is str else str(h) for h in head]
+        first = f"{head[0]},{head[1]},{head[2]}"
     rest = ",".join(map(repr, row[3:])).replace("None", "").replace("nan", "")
-    first = f"{head[0]},{head[1]},{head[2]}"
     # a comma in a head cell shows as a third comma; the other specials anywhere in the three
     if (
-        rest.translate(_NUMERIC_TEXT)
+        not rest.isascii()
+        or rest.encode("ascii").translate(None, _NUMERIC_TEXT)
         or first.count(",") != 2
         or '"' in first
         or "\r" in first
@@ -199,9 +205,13 @@ class CsvLog(_BufferedLog):
         self._file.write("".join([_csv_line(row) for row in items]))
 
 
+_NDARRAY = np.ndarray
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _floats(v):
     """A numpy vector as a list of Python floats (the same values); anything else as it is."""
-    return v.tolist() if isinstance(v, np.ndarray) else v
+    return v.tolist() if isinstance(v, _NDARRAY) else v
 
 
 def _jsonable(obj):
@@ -301,12 +311,14 @@ class RunLog:
         # a sample's floats are finite (telemetry drops the rest): world_vector's swap
         lc_w = swap_enu_ned(*lc.force_xyz) if lc is not None else _NAN3
         f, fr = inputs.force, inputs.force_rate
-        if type(f) is np.ndarray and f.ndim == 1 and f.dtype == np.float64:
+        if type(f) is _NDARRAY and f.ndim == 1 and f.dtype == _FLOAT64:
             tension = math.sqrt(f.dot(f))  # what np.linalg.norm computes, without its checks
+            f = f.tolist()
         else:
             tension = float(np.linalg.norm(f))
+            f = _floats(f)
         # 3-vectors as plain floats: each cell then takes the formatter's float path (same repr)
-        f, fr = _floats(f), _floats(fr)
+        fr = fr.tolist() if type(fr) is _NDARRAY else _floats(fr)
         rover_pos, rover_vel = _floats(inputs.rover_pos), _floats(inputs.rover_vel)
         drone_pos, drone_vel = _floats(inputs.drone_pos), _floats(inputs.drone_vel)
         att_m = inputs.drone_attitude
@@ -316,23 +328,43 @@ class RunLog:
         w = wind if wind is not None else (None, None, None)
         point, ref_vel = out.point, _floats(out.ref_vel)
         if cmd is not None:
-            decision = [cmd.in1_pitch, cmd.in2_pitch, cmd.in1_yaw, cmd.in2_yaw]
+            decision = (cmd.in1_pitch, cmd.in2_pitch, cmd.in1_yaw, cmd.in2_yaw)
             decision += (cmd.theta_f, cmd.psi_f)
         else:
-            decision = [None] * 6
+            decision = (None,) * 6
         goal = _floats(point.pos) if point is not None else (None, None)
         # the cells in CSV_COLUMNS order
-        row = [t, drone.mode, drone.armed, *rover_pos, *rover_vel, out.rover_yaw]
-        row += drone_pos
-        row += drone_vel
-        row += (roll_pitch[0], roll_pitch[1], inputs.drone_yaw)
-        row += lc_w
-        row += f
-        row += fr
-        row += (tension, angle)
-        row += decision
-        row += (out.yaw_rate, att[0], att[1], att[2], out.thrust, w[0], w[1], w[2])
-        row += (goal[0], goal[1], ref_vel[0], ref_vel[1])
+        row = [
+            t,
+            drone.mode,
+            drone.armed,
+            *rover_pos,
+            *rover_vel,
+            out.rover_yaw,
+            *drone_pos,
+            *drone_vel,
+            roll_pitch[0],
+            roll_pitch[1],
+            inputs.drone_yaw,
+            *lc_w,
+            *f,
+            *fr,
+            tension,
+            angle,
+            *decision,
+            out.yaw_rate,
+            att[0],
+            att[1],
+            att[2],
+            out.thrust,
+            w[0],
+            w[1],
+            w[2],
+            goal[0],
+            goal[1],
+            ref_vel[0],
+            ref_vel[1],
+        ]
         self.csv.write_values(row)
         expl = cmd.explanation if cmd is not None and cmd.explanation else None
         self.explain.write_explanation(t, expl)

@@ -140,19 +140,22 @@ class VehicleState:
             self.custom_mode = msg.custom_mode
         elif kind == "ATTITUDE":
             t = msg.time_boot_ms / 1e3
-            if self._fresh(self.attitude_t, t):
+            # newer (the common case) without the call; _fresh judges the rest
+            if t > self.attitude_t or self._fresh(self.attitude_t, t):
                 self.attitude_t = t
                 self.roll, self.pitch, self.yaw = msg.roll, msg.pitch, msg.yaw
                 self.rollspeed, self.pitchspeed = msg.rollspeed, msg.pitchspeed
                 self.yawspeed = msg.yawspeed
-                self.time_s = max(self.time_s, t)
+                if t > self.time_s:  # max(self.time_s, t)
+                    self.time_s = t
         elif kind == "LOCAL_POSITION_NED":
             t = msg.time_boot_ms / 1e3
-            if self._fresh(self.position_t, t):
+            if t > self.position_t or self._fresh(self.position_t, t):
                 self.position_t = t
                 self.pos_xyz = (float(msg.x), float(msg.y), float(msg.z))
                 self.vel_xyz = (float(msg.vx), float(msg.vy), float(msg.vz))
-                self.time_s = max(self.time_s, t)
+                if t > self.time_s:  # max(self.time_s, t)
+                    self.time_s = t
         elif kind == "DEBUG_VECT":
             if msg.name.rstrip("\x00") != "TETHER":
                 return
@@ -161,7 +164,7 @@ class VehicleState:
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 self.stale_dropped += 1
                 return
-            if self._fresh(self.loadcell_t, t):
+            if t > self.loadcell_t or self._fresh(self.loadcell_t, t):
                 self.loadcell_t = t
                 sample = LoadCellSample(t, (x, y, z))
                 self.pending_samples.append(sample)
@@ -175,7 +178,8 @@ class VehicleState:
                     self.stale_dropped += 1
                     return
             self.marker_ms = msg.time_boot_ms
-            self.time_s = max(self.time_s, t)
+            if t > self.time_s:  # max(self.time_s, t)
+                self.time_s = t
         elif kind == "PARAM_VALUE":
             self.params[msg.param_id.rstrip("\x00")] = float(msg.param_value)
         elif kind == "COMMAND_ACK":
