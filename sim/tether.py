@@ -51,6 +51,7 @@ the chain is within ``CONTACT_MARGIN`` of the ground (no force can act otherwise
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 import pybullet as p
@@ -305,7 +306,8 @@ class Tether:
                     + (vd[2] - anchor_vel[2]) * ez
                 ) / span
                 tension += self.c * (rate - self.line_speed)
-        tension = max(tension, 0.0)
+        if tension < 0.0:  # max(tension, 0.0) without the call (the same for -0.0 and NaN)
+            tension = 0.0
         if tension > self.hold:
             tension = self.hold
         if tension > self.breaking_load:
@@ -349,7 +351,7 @@ class Tether:
 
     def _contact_forces(self) -> dict[int, tuple[float, float, float]]:
         """Ground contact force on each touching link (index 0..N-1), if any part is low."""
-        if min([j[2] for j in self.joints]) > self._contact_depth:
+        if min(map(_z, self.joints)) > self._contact_depth:  # no list, no comprehension frame
             return _NO_CONTACT
         contact: dict[int, tuple[float, float, float]] = {}
         # positional (keywords parse slower); -2: any link of either body
@@ -425,6 +427,7 @@ class Tether:
 
 
 _NO_CONTACT: dict = {}
+_z = operator.itemgetter(2)
 _base_pose = p.getBasePositionAndOrientation
 _base_velocity = p.getBaseVelocity
 _link_states = p.getLinkStates

@@ -51,7 +51,8 @@ _base_pose = p.getBasePositionAndOrientation
 _base_velocity = p.getBaseVelocity
 _step_simulation = p.stepSimulation
 _LINK_FRAME, _WORLD_FRAME = p.LINK_FRAME, p.WORLD_FRAME
-_motor, _VELOCITY_CONTROL = p.setJointMotorControl2, p.VELOCITY_CONTROL
+_motors, _VELOCITY_CONTROL = p.setJointMotorControlArray, p.VELOCITY_CONTROL
+_WHEELS, _ZERO_2, _KP_2, _KD_2 = (LEFT_WHEEL, RIGHT_WHEEL), (0.0, 0.0), (0.1, 0.1), (1.0, 1.0)
 _contacts = p.getContactPoints  # positional (pybullet's keywords parse slower)
 _chain = itertools.chain.from_iterable
 _new = object.__new__
@@ -163,7 +164,7 @@ class World:
         self._wheel_targets = (0.0, 0.0)
         self._brake = False
         self._wheels_applied: tuple | None = None
-        self._apply_wheels()
+        self._apply_wheels((self._brake, self._wheel_targets))
 
         # drone: one rigid body (maximal coordinates)
         dc = self.drone_consts
@@ -299,12 +300,9 @@ class World:
         """Brake: hold both wheels at zero speed with ``brake_torque``."""
         self._brake = bool(on)
 
-    def _apply_wheels(self) -> None:
-        # the motors keep their targets between steps: send them only when they change (the
-        # autopilot sets both every step)
-        wanted = (self._brake, self._wheel_targets)
-        if wanted == self._wheels_applied:
-            return
+    def _apply_wheels(self, wanted: tuple) -> None:
+        # the motors keep their targets between steps: the caller sends them only when they
+        # change (the autopilot sets both every step); wanted = (brake, wheel targets)
         self._wheels_applied = wanted
         rp = self.params.rover
         if self._brake:
@@ -312,12 +310,13 @@ class World:
             force = rp.brake_torque
         else:
             (left, right), force = self._wheel_targets, rp.max_wheel_torque
-        # positional: pybullet parses keywords ~0.5 us slower a call; targetPosition,
-        # positionGain and maxVelocity are its defaults (unused by VELOCITY_CONTROL), velocityGain
-        # its default 1.0
-        rover, cid = self.rover_id, self.cid
-        _motor(rover, LEFT_WHEEL, _VELOCITY_CONTROL, 0.0, left, force, 0.1, 1.0, -1.0, cid)
-        _motor(rover, RIGHT_WHEEL, _VELOCITY_CONTROL, 0.0, right, force, 0.1, 1.0, -1.0, cid)
+        # both wheels in one call (0.47 us against 0.73 for two setJointMotorControl2), positional:
+        # pybullet parses keywords slower; targetPositions and positionGains are
+        # setJointMotorControl2's defaults (unused by VELOCITY_CONTROL), velocityGains its 1.0
+        _motors(
+            self.rover_id, _WHEELS, _VELOCITY_CONTROL, _ZERO_2, (left, right), (force, force),
+            _KP_2, _KD_2, self.cid,
+        )  # fmt: skip
 
     # -- stepping -------------------------------------------------------------------------
     def _body_point(self, body: int, local) -> tuple[tuple, tuple, tuple]:
@@ -379,8 +378,9 @@ class World:
     def step(self) -> None:
         """One physics step of dt with the commands last set."""
         cid, prm = self.cid, self.params
-        if (self._brake, self._wheel_targets) != self._wheels_applied:
-            self._apply_wheels()
+        wheels = (self._brake, self._wheel_targets)
+        if wheels != self._wheels_applied:
+            self._apply_wheels(wheels)
         self._apply_rotors()
         drone = self.drone_id
         # the vehicles as state() read them after the last step (no body moves in between but
