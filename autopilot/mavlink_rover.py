@@ -39,6 +39,7 @@ from tetherkite.autopilot.commander import Result
 from tetherkite.autopilot.paramtable import rover_entries
 from tetherkite.autopilot.rover import RoverControl
 from tetherkite.autopilot.setpoints import parse_position_target
+from tetherkite.autopilot.streams import DUE_TOLERANCE
 from tetherkite.autopilot.vehicle import Answer, Command, MavlinkVehicle
 from tetherkite.autopilot.winch_control import LIMIT_TOLERANCE, WinchMode
 from tetherkite.common import frames
@@ -110,6 +111,15 @@ def tether_fields(sample) -> tuple:
 DEBUG_VECT = mavlink2.MAVLink_debug_vect_message
 
 
+def heading_ned(q) -> float:
+    """The yaw of ATTITUDE (LOCAL_NED -> FRD) of a pybullet quaternion (x, y, z, w) alone, the
+    same float operations: zyx_euler_from_rows(rows_enu_flu_to_ned_frd(quat_xyzw_rows(q)))[2]
+    is atan2(R_enu_flu[0][0], R_enu_flu[1][0]). A step's pose (GLOBAL_POSITION_INT's heading)
+    needs no full attitude, which only the slower ATTITUDE stream asks for."""
+    x, y, z, w = q
+    return math.atan2(1 - 2 * (y * y + z * z), 2 * (x * y + z * w))
+
+
 class RoverMavlink(MavlinkVehicle):
     """The rover as a MAVLink system: ``control`` in, its telemetry and the load cell out."""
 
@@ -152,12 +162,16 @@ class RoverMavlink(MavlinkVehicle):
             fields = tether_fields(sample)
             for link in self.links:
                 link.send_fields(DEBUG_VECT, fields)
+        if now + DUE_TOLERANCE < self._next_due and not self._notices:
+            self.now = now  # MavlinkVehicle.publish_due's early-out, without the call
+            return
         MavlinkVehicle.publish_due(self, now)  # not super(): a super object every physics step
 
     # -- telemetry out (each builder: the pymavlink constructor's arguments, vehicle.py) -------
     def _attitude(self):
-        """(R_enu_flu rows, (roll, pitch, yaw) LOCAL_NED -> FRD) of the state, once per state:
-        ATTITUDE and the heading share it. None before the first state."""
+        """(R_enu_flu rows, (roll, pitch, yaw) LOCAL_NED -> FRD) of the state, once per state
+        (ATTITUDE's; the pose's heading is :func:`heading_ned`, the same yaw). None before the
+        first state."""
         s = self.control.state
         if s is not self._attitude_of:
             self._attitude_of = s
@@ -185,13 +199,13 @@ class RoverMavlink(MavlinkVehicle):
         return (self.time_boot_ms, n, e, d, vn, ve, vd)
 
     def _pose_ned(self):
-        att = self._attitude()
-        if att is None:
+        s = self.control.state
+        if s is None:
             return None
-        vehicles = self.control.state.vehicles  # rover pos 0, vel 2
+        vehicles = s.vehicles  # rover pos 0, quat 1, vel 2
         p = frames.enu_to_ned_floats(vehicles[0])
         v = frames.enu_to_ned_floats(vehicles[2])
-        return p, v, att[1][2]
+        return p, v, heading_ned(vehicles[1])
 
     def _msg_SYS_STATUS(self):
         health = mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS

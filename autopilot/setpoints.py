@@ -113,13 +113,6 @@ def _finite(name: str, field: str, value, limit: float) -> float:
     return v
 
 
-def _body_rate(msg, mask: int, bit: int, field: str) -> float | None:
-    """A SET_ATTITUDE_TARGET body rate [rad/s], None when the type_mask ``bit`` ignores it."""
-    if mask & bit:
-        return None
-    return _finite("SET_ATTITUDE_TARGET", field, getattr(msg, field), MAX_RATE)
-
-
 def parse_attitude_target(msg) -> AttitudeSetpoint:
     """Check a SET_ATTITUDE_TARGET; raise InvalidSetpoint on the first bad field."""
     name = "SET_ATTITUDE_TARGET"
@@ -138,9 +131,14 @@ def parse_attitude_target(msg) -> AttitudeSetpoint:
                 name, "q", f"a unit quaternion (|q| = 1 +- {QUAT_NORM_TOLERANCE})", round(norm, 6)
             )
         q = (w / norm, x / norm, y / norm, z / norm)
-    roll = _body_rate(msg, mask, _ROLL_RATE_IGNORE, "body_roll_rate")
-    pitch = _body_rate(msg, mask, _PITCH_RATE_IGNORE, "body_pitch_rate")
-    yaw = _body_rate(msg, mask, _YAW_RATE_IGNORE_ATT, "body_yaw_rate")
+    # each body rate [rad/s], None when its type_mask bit ignores it
+    roll = pitch = yaw = None
+    if not mask & _ROLL_RATE_IGNORE:
+        roll = _finite(name, "body_roll_rate", msg.body_roll_rate, MAX_RATE)
+    if not mask & _PITCH_RATE_IGNORE:
+        pitch = _finite(name, "body_pitch_rate", msg.body_pitch_rate, MAX_RATE)
+    if not mask & _YAW_RATE_IGNORE_ATT:
+        yaw = _finite(name, "body_yaw_rate", msg.body_yaw_rate, MAX_RATE)
     thrust = None
     if not mask & _THROTTLE_IGNORE:
         t = float(msg.thrust)

@@ -78,9 +78,12 @@ DEFAULT_PHYSICS_HZ = 240.0
 DEFAULT_SATELLITES = 10
 
 
+_TWO_PI = 2.0 * math.pi
+
+
 def centidegrees(yaw: float) -> int:
     """A NED yaw [rad] as PX4 sends headings: degrees of wrap_2pi(yaw) x 100, 0..35999."""
-    return int(round(math.degrees(yaw % (2.0 * math.pi)) * 100.0)) % 36000
+    return int(round(math.degrees(yaw % _TWO_PI) * 100.0)) % 36000
 
 
 class Command(NamedTuple):
@@ -317,7 +320,13 @@ class MavlinkVehicle:
         )
 
     def _msg_SYSTEM_TIME(self):
-        return (self._unix_base_us + self.clock.usec_at(self.now), self.time_boot_ms)
+        now = self.now
+        if now != self._ms_now:  # the tick marker's time: both fields from one step lookup
+            self._ms, usec = self.clock.ms_usec_at(now)
+            self._ms_now = now
+        else:
+            usec = self.clock.usec_at(now)
+        return (self._unix_base_us + usec, self._ms)
 
     def _msg_AUTOPILOT_VERSION(self):
         # flight_sw_version in PX4's encoding: major.minor.patch.type (0xFF = release)

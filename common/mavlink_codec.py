@@ -47,8 +47,9 @@ __all__ = ["FieldMessage", "pack", "pack_fields", "parse_datagram", "send", "sen
 
 _new = object.__new__
 _Header = mavlink2.MAVLink_header
-# header after the 0xFD magic up to the 24-bit message id: len, incompat, compat, seq, sys, comp
-_H6 = struct.Struct("<BBBBBB")
+# header after the 0xFD magic: len, incompat, compat, seq, sys, comp and the 24-bit message id
+# (its 3 little-endian bytes), one pack a frame
+_H9 = struct.Struct("<BBBBBB3s")
 # the whole MAVLink 2 header: magic, len, incompat, compat, seq, sys, comp, msgid low 16, high 8
 _H10 = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
@@ -251,7 +252,7 @@ def _frame(payload: bytes, id_bytes: bytes, extra: bytes, seq: int, src: int, co
     at least one byte (pymavlink's rule); header, message id, CRC-16/MCRF4XX over all after the
     magic and the message's ``crc_extra``."""
     p = payload.rstrip(b"\x00") or payload[:1]
-    body = _H6.pack(len(p), 0, 0, seq, src, comp) + id_bytes + p
+    body = _H9.pack(len(p), 0, 0, seq, src, comp, id_bytes) + p
     crc = mcrf4xx(extra, mcrf4xx(body))
     return _MAGIC + body + _CRC.pack(crc), p, crc
 
@@ -346,8 +347,9 @@ def parse_datagram(mav, data: bytes, wanted=None, frames: list | None = None) ->
         if mcrf4xx(extra, mcrf4xx(data[pos + 1 : end - 2])) != crc:
             return None
         count += 1
+        frame = data[pos:end]
         if frames is not None:
-            frames.append(data[pos:end])
+            frames.append(frame)
         if wanted is not None and msg_id not in wanted:
             pos = end
             continue
@@ -356,7 +358,7 @@ def parse_datagram(mav, data: bytes, wanted=None, frames: list | None = None) ->
         else:  # a truncated payload: its trailing zeros (and extension fields) restored
             t = unpacker.unpack(data[pos + 10 : end - 2] + bytes(size - mlen))
         h = _Header(msg_id, 0, compat, mlen, seq, src, comp)
-        out.append(build(t, h, bytearray(data[pos:end]), crc))
+        out.append(build(t, h, bytearray(frame), crc))
         pos = end
     mav.total_bytes_received += n
     mav.total_packets_received += count
