@@ -20,7 +20,7 @@ and which keeps it from climbing at the tethered collective meanwhile.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -71,9 +71,9 @@ def paper_attitude(st: VehicleState) -> tuple[float, float, float]:
     return frames.attitude_paper_from_mavlink(st.roll, st.pitch, st.yaw)
 
 
-@dataclass(frozen=True)
-class StepOutput:
-    """What one tick decided: the setpoints to send and everything the run log records."""
+class StepOutput(NamedTuple):
+    """What one tick decided: the setpoints to send and everything the run log records
+    (immutable: a NamedTuple, built at 50 Hz for a fraction of a frozen dataclass's cost)."""
 
     inputs: ControlInputs
     cmd: AttitudeCommand | None  # None: the force loop is not running yet

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -63,8 +63,10 @@ class ControlInputs:
     drone_attitude: np.ndarray | None = None  # measured (phi, theta, psi), paper frame, optional
 
 
-@dataclass(frozen=True)
-class AttitudeCommand:
+class AttitudeCommand(NamedTuple):
+    """One tick's attitude target and what the controller decided (immutable: a NamedTuple,
+    built at 50 Hz for a fraction of a frozen dataclass's cost)."""
+
     roll: float  # paper frame, rad
     pitch: float
     yaw: float | None  # rad ("angle" mode) or None

@@ -212,10 +212,13 @@ class CompiledFuzzy:
         mu1, mu2 = sp.membership_lists(a, b)
         # np.fmin(mu2, mu1) * weight per rule (x * 1.0 is x); each output term's cut is the max
         # of its rules' firings (reduceat): with no NaN nor -0.0 the same value in any order
-        pairs = zip(
-            map(mu1.__getitem__, sp.rule_in1), map(mu2.__getitem__, sp.rule_in2), strict=True
-        )
-        firing = [m1 if m1 < m2 else m2 for m1, m2 in pairs]
+        if sp.grid_rules:
+            firing = [m1 if m1 < m2 else m2 for m2 in mu2 for m1 in mu1]
+        else:
+            pairs = zip(
+                map(mu1.__getitem__, sp.rule_in1), map(mu2.__getitem__, sp.rule_in2), strict=True
+            )
+            firing = [m1 if m1 < m2 else m2 for m1, m2 in pairs]
         if not sp.unit_weights:
             firing = [f * w for f, w in zip(firing, sp.rule_weights, strict=True)]
         cuts = [0.0] * len(self.out_terms)
@@ -273,6 +276,12 @@ class _ScalarPath:
         self.rule_in2 = c.rule_in2.tolist()
         self.rule_weights = c.rule_weight.tolist()
         self.unit_weights = all(w == 1.0 for w in self.rule_weights)
+        # Table 1's layout (axis_tables): one rule per (term1, term2), input 2's term the outer
+        # loop, so rule n reads mu1[n % T1] and mu2[n // T1] (the firings without index lists)
+        n1, n2 = len(c.terms1), len(c.terms2)
+        self.grid_rules = self.rule_in1 == list(range(n1)) * n2 and self.rule_in2 == [
+            j for j in range(n2) for _ in range(n1)
+        ]
         self.groups = [
             (int(k), [n for n, r in enumerate(c.rule_out.tolist()) if r == k])
             for k in c.used_out.tolist()
