@@ -7,9 +7,7 @@ its own in a spool folder (beside the target when :meth:`TruthRecorder.spool_bes
 :meth:`TruthRecorder.save` writes truth.npz from those files a block at a time, exactly as
 ``np.savez_compressed(path, **arrays)`` of the whole run would (same names, order, dtypes,
 shapes and bytes), to a temporary file renamed over the target when complete: a crash leaves the
-previous file or none, never half of one. A run that knows its tick count
-(:meth:`TruthRecorder.expect_rows`: the lockstep run in one process) has the members compressed
-during the run, on another core (tetherkite.autopilot.truth_deflate); the bytes are the same.
+previous file or none, never half of one.
 
 Arrays: one per WorldState field, named as the field, in field order, then ``drone_mode``
 (PX4 main mode) and ``armed``. A dataclass-valued field (``loadcell``: a LoadCellSample or None)
@@ -31,8 +29,6 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-
-from tetherkite.autopilot.truth_deflate import DeflateAhead, Precompressed
 
 #: Ticks kept in memory between two appends to the spool (2 s at 50 Hz: about 300 kB of
 #: WorldStates for paper-fuzzy's 20-link tether)
@@ -59,9 +55,7 @@ class _Column:
         self.rows = 0
         self.file = open(path, "ab")  # noqa: SIM115 - open for the whole run, closed in close()
 
-    def append(self, block: np.ndarray, name: str) -> bytes:
-        """Append ``block``'s rows (converted to the column's dtype, widened first if need be);
-        return the bytes written."""
+    def append(self, block: np.ndarray, name: str) -> None:
         if tuple(block.shape[1:]) != self.row_shape:
             raise TruthError(
                 f"truth: field {name}: expected rows of shape {self.row_shape}, "
@@ -72,10 +66,8 @@ class _Column:
             if wider != self.dtype:
                 self._promote(wider)
             block = block.astype(self.dtype)
-        data = np.ascontiguousarray(block).tobytes()
-        self.file.write(data)
+        self.file.write(np.ascontiguousarray(block).tobytes())
         self.rows += len(block)
-        return data
 
     def _promote(self, dtype: np.dtype) -> None:
         """Rewrite the rows so far as ``dtype`` (np.asarray of all rows would have promoted)."""
@@ -124,9 +116,6 @@ class TruthRecorder:
         self._plain: set[str] = set()
         self.ticks = 0
         self._finalizer = None
-        self._ahead: DeflateAhead | None = None
-        #: the members the last ``save`` wrote from streams compressed during the run
-        self.saved_ahead: list[str] = []
 
     # -- recording --------------------------------------------------------------------------
     def spool_beside(self, target: str | os.PathLike) -> None:
@@ -134,16 +123,6 @@ class TruthRecorder:
         Takes effect if nothing has been spooled yet."""
         if self._dir is None:
             self._spool_parent = Path(target).resolve().parent
-
-    def expect_rows(self, rows: int) -> bool:
-        """Announce that the run will record ``rows`` ticks in all, so that truth.npz's members
-        are compressed during the run (tetherkite.autopilot.truth_deflate); if the count turns
-        out different, ``save`` compresses as usual. Only before anything is spooled: returns
-        whether it took effect."""
-        if self._columns or self._ahead is not None or rows < 0:
-            return False
-        self._ahead = DeflateAhead(rows)
-        return True
 
     def add(self, state, drone_mode: int, armed: bool) -> None:
         self._pending.append((state, drone_mode, bool(armed)))
@@ -171,8 +150,6 @@ class TruthRecorder:
             self._flush_field(name, list(values))
         self._append("drone_mode", np.asarray(modes))
         self._append("armed", np.asarray(armed))
-        if self._ahead is not None:
-            self._ahead.flushed(self.ticks - len(self._pending))
 
     def _flush_field(self, name: str, values: list) -> None:
         if name not in self._plain and (
@@ -219,21 +196,11 @@ class TruthRecorder:
 
     def _append(self, name: str, block: np.ndarray) -> None:
         col = self._columns.get(name)
-        ahead = self._ahead
         if col is None:
-            stem = self._spool() / f"{len(self._columns):03d}"
             col = self._columns[name] = _Column(
-                stem.with_suffix(".bin"), block.dtype, block.shape[1:]
+                self._spool() / f"{len(self._columns):03d}.bin", block.dtype, block.shape[1:]
             )
-            if ahead is not None:
-                ahead.open_column(name, stem.with_suffix(".deflate"), col.dtype, col.row_shape)
-        dtype = col.dtype
-        data = col.append(block, name)
-        if ahead is not None:
-            if col.dtype != dtype:  # widened: the rows so far were rewritten
-                ahead.give_up(name)
-            else:
-                ahead.add(name, data)
+        col.append(block, name)
 
     def _spool(self) -> Path:
         if self._dir is None:
@@ -270,9 +237,6 @@ class TruthRecorder:
         """truth.npz at ``path``: the bytes ``np.savez_compressed(path, **self.arrays())`` would
         write, assembled a block of rows at a time, then renamed into place."""
         self.flush()
-        self.saved_ahead = []
-        if self._ahead is not None:
-            self._ahead.finish()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -300,15 +264,7 @@ class TruthRecorder:
             "fortran_order": False,
             "shape": (col.rows, *col.row_shape),
         }
-        ahead = self._ahead
-        done = ahead.finished(name, col.rows, col.dtype) if ahead is not None else None
         with zf.open(name + ".npy", "w", force_zip64=True) as fid:
-            if done is not None and getattr(fid, "_compressor", None) is not None:
-                # zipfile's compressor of this member (a private attribute of its writer):
-                # the stream built during the run stands in; zipfile still takes the CRC and
-                # sizes from the header and rows written below
-                fid._compressor = Precompressed(done)
-                self.saved_ahead.append(name)
             np.lib.format.write_array_header_1_0(fid, header)
             for start in range(0, col.rows, SAVE_BLOCK_ROWS):
                 n = min(SAVE_BLOCK_ROWS, col.rows - start)
@@ -316,8 +272,6 @@ class TruthRecorder:
 
     def close(self) -> None:
         """Close the spool files and remove the spool folder."""
-        if self._ahead is not None:
-            self._ahead.close()
         for col in self._columns.values():
             col.close()
         if self._finalizer is not None:

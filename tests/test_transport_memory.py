@@ -46,11 +46,6 @@ def test_paper_fuzzy_over_memory_is_bit_for_bit_the_udp_run(tmp_path):
     _same_files(udp, mem)
     truth = np.load(mem / "truth.npz")
     assert len(truth["t"]) == 2001 and truth["t"][-1] == 40.0
-    # the memory run's truth.npz was compressed during the run, and is still the UDP run's bytes
-    assert (
-        "truth.npz written, 20 of 20 members compressed during the run"
-        in (mem / "sim.stderr.txt").read_text()
-    )
     rows = (mem / "log.csv").read_text().splitlines()
     assert len(rows) == 1 + 2000  # header, then one row per tick before the end
     # the telemetry log holds the same traffic both ways (UDP maybe one tick-0 re-send more)

@@ -87,7 +87,6 @@ def run_in_process(
 
     run_dir = Path(run_dir)
     timeout = timeout if timeout is not None else 120.0 + 20.0 * scenario.duration
-    end_s = float(scenario.duration)
     started = time.perf_counter()
     network = MemoryNetwork()
     cfg = load_mission_config(run_dir / "scenario.toml")  # the client's own reading, as over UDP
@@ -112,10 +111,6 @@ def run_in_process(
             origin=scenario.origin,
             network=network,
         )
-        if sim.truth is not None:
-            # one truth row a tick, tick 0's included: truth.npz is then compressed during the
-            # run (autopilot/truth_deflate.py; another count is compressed at the end as before)
-            sim.truth.expect_rows(int(round(end_s * scenario.rates.control_hz)) + 1)
         client: OffboardMission | None = mission
 
         def client_failed() -> None:
@@ -131,7 +126,7 @@ def run_in_process(
                     client.close()
                 client = None
 
-        end = end_s
+        end = float(scenario.duration)
         wall0 = last = time.monotonic()
         try:
             try:
@@ -186,10 +181,6 @@ def run_in_process(
             )
             if sim.truth is not None:
                 sim.truth.save(run_dir / "truth.npz")
-                sim_log.write(
-                    f"sim: truth.npz written, {len(sim.truth.saved_ahead)} of "
-                    f"{len(sim.truth.names())} members compressed during the run\n"
-                )
             sim.close()
     _skip_collection_at_exit()
     return {
