@@ -14,6 +14,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.common.endpoint import LOOPBACK, MavlinkEndpoint
+from tetherkite.common.setpoint_fields import local_ned_plane_target
 
 # SET_ATTITUDE_TARGET: quaternion and thrust, no body rates
 RATES_IGNORED = (
@@ -127,23 +128,5 @@ class Probe(MavlinkEndpoint):
         time_boot_ms: int = 0,
         target: int = 2,
     ) -> None:
-        self.send(
-            mavlink2.MAVLink_set_position_target_local_ned_message(
-                time_boot_ms,
-                target,
-                1,
-                mavlink2.MAV_FRAME_LOCAL_NED,
-                type_mask,
-                x,
-                y,
-                0.0,
-                vx,
-                vy,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            )
-        )
+        fields = local_ned_plane_target(time_boot_ms, target, 1, type_mask, x, y, vx, vy)
+        self.send(mavlink2.MAVLink_set_position_target_local_ned_message(*fields))

@@ -79,7 +79,11 @@ def swap_enu_ned(x: float, y: float, z: float) -> tuple[float, float, float]:
 
 
 def enu_to_ned_floats(v) -> tuple[float, float, float]:
-    """:func:`enu_to_ned` as plain floats, unchecked (the firmware's telemetry builders)."""
+    """The ENU -> NED swap as plain floats, unchecked (the firmware's telemetry builders).
+
+    Not :func:`swap_enu_ned` to the bit: a plain negation gives -0.0 for a zero up component
+    where the matrix product's sums give +0.0. The telemetry has always been packed from these
+    values (its float32 fields keep the sign), so the two stay apart."""
     x, y, z = v
     return float(y), float(x), -float(z)
 

@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from tetherkite.common import frames
 from tetherkite.common.mavlink_codec import FieldMessage
+from tetherkite.common.setpoint_fields import local_ned_plane_target
 
 # POSITION_TARGET_TYPEMASK for a plane velocity: vx vy vz used; position, acceleration, yaw and
 # yaw rate ignored
@@ -74,25 +75,7 @@ def rover_velocity_target(boot_ms: int, target: tuple[int, int], velocity_w) -> 
         v_ned = frames.swap_enu_ned(vx, vy, 0.0)  # enu_to_ned's floats, without its arrays
     else:
         v_ned = frames.enu_to_ned(np.array([velocity_w[0], velocity_w[1], 0.0]))  # its error
-    return FieldMessage(
-        (
-            _SET_POSITION_TARGET_LOCAL_NED,
-            (
-                boot_ms,
-                *target,
-                mavlink.MAV_FRAME_LOCAL_NED,
-                VELOCITY_ONLY_MASK,
-                0.0,
-                0.0,
-                0.0,
-                float(v_ned[0]),
-                float(v_ned[1]),
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            ),
-        )
+    fields = local_ned_plane_target(
+        boot_ms, *target, VELOCITY_ONLY_MASK, vx=float(v_ned[0]), vy=float(v_ned[1])
     )
+    return FieldMessage((_SET_POSITION_TARGET_LOCAL_NED, fields))
