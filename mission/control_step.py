@@ -38,28 +38,16 @@ from tetherkite.mission.path import PathPoint, desired, reference_velocity
 from tetherkite.mission.telemetry import LoadCellSample, VehicleState
 
 
-def world_vector(v_ned: np.ndarray) -> np.ndarray:
-    """NED telemetry vector in the paper's frame W; NaN until the vehicle has reported it."""
-    if type(v_ned) is np.ndarray and v_ned.shape == (3,) and v_ned.dtype == np.float64:
-        # the common case in plain floats: math.isfinite on three numbers, not a numpy reduction
-        x, y, z = v_ned.tolist()
-        if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
-            return np.array(frames.swap_enu_ned(x, y, z))
-        return np.full(3, np.nan)
-    v = np.asarray(v_ned, dtype=float)
-    return frames.ned_to_enu(v) if np.all(np.isfinite(v)) else np.full(3, np.nan)
-
-
 def world_floats(x: float, y: float, z: float) -> np.ndarray:
-    """:func:`world_vector` of a NED vector held as three floats (``VehicleState.pos_xyz``):
-    the same bits, without the NED array in between."""
+    """A NED telemetry vector held as three floats (``VehicleState.pos_xyz``) in the paper's
+    frame W (``frames.ned_to_enu``'s bits); NaN until the vehicle has reported it."""
     if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
         return np.array(frames.swap_enu_ned(x, y, z))
     return np.full(3, np.nan)
 
 
 def _finite(v: np.ndarray) -> bool:
-    """All of a world_vector's components are finite (it has them all finite or all NaN)."""
+    """All of a world_floats vector's components are finite (all finite or all NaN)."""
     return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
 
 
@@ -113,7 +101,7 @@ class ControlStep:
         """Feed the rover's load-cell samples (force on the rover, NED) to the Kalman filter."""
         swap, update = frames.swap_enu_ned, self.estimator.update
         for sample in samples:
-            # a sample's floats are finite (telemetry drops the rest): world_vector's swap
+            # a sample's floats are finite (telemetry drops the rest): the plain NED -> W swap
             update(sample.t, swap(*sample.force_xyz))
 
     def step(

@@ -34,7 +34,6 @@ import numpy as np
 from tetherkite.mission.control_config import ForceEstimatorConfig
 
 _H = np.kron(np.eye(3), np.array([[1.0, 0.0]]))  # the three forces are measured
-_HT = _H.T
 _I = np.eye(6)
 
 

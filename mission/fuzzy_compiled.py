@@ -178,7 +178,7 @@ class CompiledFuzzy:
         sp = self._scalar
         if not (sp.unimodal and sp.plain_parts):
             return self.evaluate(x1, x2), p
-        # parts' cuts (max of each term's firings, all >= 0: no NaN, no -0.0) are fast_cuts'
+        # parts' cuts (max of each term's firings, all >= 0: no NaN, no -0.0) are fast_cut_list's
         # (centroid_list only reads them: every term used, the list itself)
         cuts = p[5] if sp.all_used else list(map(p[5].__getitem__, sp.used_list))
         return sp.centroid_list(cuts), p
@@ -290,17 +290,16 @@ class _ScalarPath:
         self.plain_parts = bool(
             np.all(c.rule_weight > 0.0) and not np.any((mfs == 0.0) & np.signbit(mfs))
         )
+        # per used output term: rising flank, falling flank reversed (both non-decreasing lists
+        # for bisect), peak index, samples, differences (np.diff: row[i+1] - row[i])
         self.flanks = []
         self.unimodal = True
-        for row in self.mfo:
+        for row, drow in zip(self.mfo, self.drows, strict=True):
             p = int(np.argmax(row))
             rising, falling = row[: p + 1], row[p:]
             if np.any(np.diff(rising) < 0) or np.any(np.diff(falling) > 0):
                 self.unimodal = False
-            # falling flank reversed so both are non-decreasing lists for bisect
-            self.flanks.append((rising.tolist(), falling[::-1].tolist(), p, row.tolist()))
-        # the same with each MF's differences (np.diff: the same subtractions as row[i+1] - row[i])
-        self.flanks2 = [(*fl, dr) for fl, dr in zip(self.flanks, self.drows, strict=True)]
+            self.flanks.append((rising.tolist(), falling[::-1].tolist(), p, row.tolist(), drow))
         self.used_list = c.used_out.tolist()
         self.by_bound = self._terms_by_bound()
         self.all_used = self.used_list == list(range(len(c.out_terms)))
@@ -344,10 +343,6 @@ class _ScalarPath:
         firing = np.fmin(mu2[c.rule_in2], mu1[c.rule_in1]) * c.rule_weight
         return firing, np.maximum.reduceat(firing[self.rule_order], self.starts)
 
-    def fast_cuts(self, a: float, b: float) -> np.ndarray:
-        """The used output terms' cuts for clipped inputs, in plain floats (no firing kept)."""
-        return np.array(self.fast_cut_list(a, b))
-
     def membership_lists(self, a: float, b: float) -> tuple[list[float], list[float]]:
         """Every input term's membership of clipped inputs ``a``, ``b``: np.interp's linear
         interpolation between the two samples around each (the same operations, in floats)."""
@@ -358,7 +353,7 @@ class _ScalarPath:
         return [m[i] + s[i] * d1 for m, s in self.rows1], [m[j] + s[j] * d2 for m, s in self.rows2]
 
     def fast_cut_list(self, a: float, b: float) -> list[float]:
-        """:meth:`fast_cuts` as a list."""
+        """The used output terms' cuts for clipped inputs, in plain floats (no firing kept)."""
         mu1, mu2 = self.membership_lists(a, b)
         cuts = [0.0] * len(self.mfo)
         for r1, r2, k, w in self.rule_list:
@@ -368,29 +363,13 @@ class _ScalarPath:
                 cuts[k] = f
         return cuts
 
-    def _crossings(self, cut: list[float]) -> list[tuple[float, int]]:
-        """(x, interval index) of every point where a term's sampled MF meets its cut."""
-        out = []
-        uo, m = self.uo_list, len(self.uo_list)
-        for y, (rising, rev_falling, p, row) in zip(cut, self.flanks, strict=True):
-            # first index with mf >= y (mf > 0 for a zero cut) on the rising flank
-            r = bisect_right(rising, y) if y == 0.0 else bisect_left(rising, y)
-            # last index with mf >= y on the falling flank = count of such points - 1
-            q = bisect_right(rev_falling, y) if y == 0.0 else bisect_left(rev_falling, y)
-            f = p + (len(rev_falling) - q) - 1
-            if r > len(rising) - 1:
-                continue  # the cut lies above the sampled peak: no crossing
-            for i in ((r - 1,) if r > 0 else ()) + ((f,) if f < m - 1 else ()):
-                x = uo[i] + (y - row[i]) * (uo[i + 1] - uo[i]) / (row[i + 1] - row[i])
-                out.append((x, i))
-        return out
-
     def centroid(self, cut: np.ndarray) -> float:
         return self.centroid_list(cut.tolist())
 
     def centroid_list(self, cuts: list[float]) -> float:
-        """The centroid for the used terms' cuts (plain floats): :meth:`_crossings` and the
-        interval re-sums inlined, the clipped set in preallocated arrays."""
+        """The centroid for the used terms' cuts (plain floats): the crossing search of
+        :meth:`CompiledFuzzy._crossings` by bisection on the flanks, the intervals holding
+        crossings re-summed, the clipped set in preallocated arrays."""
         mfo, buf, agg, col = self.mfo, self._buf, self._agg, self._col
         col[:, 0] = cuts  # the same float64 values as np.array(cuts), into a kept column
         np.fmin(mfo, col, out=buf)
@@ -400,7 +379,7 @@ class _ScalarPath:
         uo, du, m1 = self.uo_list, self.du_list, len(self.uo_list) - 1
         by_bound = self.by_bound
         by_interval: dict[int, list[tuple[float, float]]] | None = None
-        for y, (rising, rev_falling, p, row, drow) in zip(cuts, self.flanks2, strict=True):
+        for y, (rising, rev_falling, p, row, drow) in zip(cuts, self.flanks, strict=True):
             # first index with mf >= y (mf > 0 for a zero cut) on the rising flank
             r = bisect_right(rising, y) if y == 0.0 else bisect_left(rising, y)
             if r > p:

@@ -274,22 +274,13 @@ class JsonlLog(_BufferedLog):
         super().__init__(path, flush_every)
         self.lines = 0
 
-    def write(self, record: Mapping[str, object]) -> None:
-        """One line: ``record`` encoded as JSON at the flush (keep it unchanged until then)."""
-        self.lines += 1
-        self._add((encode_record, record))
-
     def write_explanation(self, t: float, explanation: Mapping | None) -> None:
         """One tick's line: its time and explanation (a controller's ``cmd.explanation``)."""
         self.lines += 1
         self._add((t, explanation))
 
     def _format(self, items: list) -> None:
-        self._file.write(
-            "".join(
-                [(a(b) if a is encode_record else _explanation_line(a, b)) + "\n" for a, b in items]
-            )
-        )
+        self._file.write("".join([_explanation_line(t, e) + "\n" for t, e in items]))
 
 
 class RunLog:
@@ -308,7 +299,7 @@ class RunLog:
         ``out`` what the control step decided (tetherkite.mission.control_step.StepOutput)."""
         inputs, cmd, att = out.inputs, out.cmd, out.attitude
         lc = rover.last_sample
-        # a sample's floats are finite (telemetry drops the rest): world_vector's swap
+        # a sample's floats are finite (telemetry drops the rest): the plain NED -> W swap
         lc_w = swap_enu_ned(*lc.force_xyz) if lc is not None else _NAN3
         f, fr = inputs.force, inputs.force_rate
         if type(f) is _NDARRAY and f.ndim == 1 and f.dtype == _FLOAT64:
@@ -318,7 +309,7 @@ class RunLog:
             tension = float(np.linalg.norm(f))
             f = _floats(f)
         # 3-vectors as plain floats: each cell then takes the formatter's float path (same repr)
-        fr = fr.tolist() if type(fr) is _NDARRAY else _floats(fr)
+        fr = _floats(fr)
         rover_pos, rover_vel = _floats(inputs.rover_pos), _floats(inputs.rover_vel)
         drone_pos, drone_vel = _floats(inputs.drone_pos), _floats(inputs.drone_vel)
         att_m = inputs.drone_attitude
@@ -368,10 +359,6 @@ class RunLog:
         self.csv.write_values(row)
         expl = cmd.explanation if cmd is not None and cmd.explanation else None
         self.explain.write_explanation(t, expl)
-
-    def flush(self) -> None:
-        self.csv.flush()
-        self.explain.flush()
 
     def close(self) -> None:
         try:

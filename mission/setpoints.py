@@ -11,9 +11,6 @@ Only fields and mask bits PX4 accepts are used, so the same client can fly PX4.
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from tetherkite.common import frames
@@ -70,12 +67,8 @@ def attitude_target(
 def rover_velocity_target(boot_ms: int, target: tuple[int, int], velocity_w) -> FieldMessage:
     """SET_POSITION_TARGET_LOCAL_NED asking the rover for a plane velocity given in W [m/s], as
     its class and constructor arguments (see :func:`attitude_target`)."""
-    vx, vy = float(velocity_w[0]), float(velocity_w[1])
-    if math.isfinite(vx) and math.isfinite(vy):
-        v_ned = frames.swap_enu_ned(vx, vy, 0.0)  # enu_to_ned's floats, without its arrays
-    else:
-        v_ned = frames.enu_to_ned(np.array([velocity_w[0], velocity_w[1], 0.0]))  # its error
-    fields = local_ned_plane_target(
-        boot_ms, *target, VELOCITY_ONLY_MASK, vx=float(v_ned[0]), vy=float(v_ned[1])
-    )
+    w = (float(velocity_w[0]), float(velocity_w[1]), 0.0)
+    # enu_to_ned's check and floats, without its arrays
+    north, east, _ = frames.swap_enu_ned(*frames.vec3_floats(w, "enu vector"))
+    fields = local_ned_plane_target(boot_ms, *target, VELOCITY_ONLY_MASK, vx=north, vy=east)
     return FieldMessage((_SET_POSITION_TARGET_LOCAL_NED, fields))

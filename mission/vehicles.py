@@ -47,7 +47,7 @@ PARTED_TEXT = "Tether parted"
 #: the message ids ``Vehicles._handle`` acts on: the vehicle state's, and the winch's
 #: WINCH_STATUS and STATUSTEXT; the links build no other message (GLOBAL_POSITION_INT, VFR_HUD,
 #: SYS_STATUS, ... still reach the tlog and the counters)
-READ_IDS = HANDLED_IDS | {mavlink.MAVLINK_MSG_ID_WINCH_STATUS, mavlink.MAVLINK_MSG_ID_STATUSTEXT}
+READ_IDS = HANDLED_IDS | {mavlink.MAVLINK_MSG_ID_WINCH_STATUS}
 
 
 @dataclass
