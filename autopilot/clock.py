@@ -76,13 +76,6 @@ class SimClock:
         """``time_boot_ms`` of sim time ``t`` [s]."""
         return self._at(t, MS)
 
-    def ms_usec_at(self, t: float) -> tuple[int, int]:
-        """(:meth:`ms_at`, :meth:`usec_at`) of ``t``, its step looked up once."""
-        steps = self.steps_at(t)
-        if steps is None:
-            return int(round(t * MS)), int(round(t * US))
-        return self._units(steps, MS), self._units(steps, US)
-
     def usec_at(self, t: float) -> int:
         """``time_usec`` of sim time ``t`` [s]."""
         return self._at(t, US)

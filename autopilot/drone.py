@@ -390,7 +390,8 @@ class DroneControl(VehicleControl):
             self._detect_landing(now)
         if self._tethered and self.commander.armed and self.commander.mode == LAND:
             s = self.state
-            on_ground = bool(s.drone_contact_ground) and abs(float(s.drone_vel[2])) < 0.2
+            # the step's own floats (StepView.vehicles: drone vel 6), not the full snapshot
+            on_ground = bool(s.drone_contact_ground) and abs(float(s.vehicles[6][2])) < 0.2
             if on_ground:
                 self._landed_since = self._landed_since if self._landed_since else now
                 if now - self._landed_since > 0.5:
@@ -487,10 +488,13 @@ class DroneControl(VehicleControl):
         elif self._vz_loop is not None and mode in (LAND, LOITER):
             vz_target = -self.params.land_speed
             phi_d = theta_d = 0.0
-            vz = float(s.drone_vel[2])
+            # the step's own floats (StepView.vehicles: drone pos 4, vel 6): no full snapshot
+            # built at every physics step of the failsafe
+            pos, vel = s.vehicles[4], s.vehicles[6]
+            vz = float(vel[2])
             if mode == LOITER and self._hold is not None:
                 phi_d, theta_d, vz_target = self._hold.update(
-                    s.drone_pos, s.drone_vel, eta[2], dt, self.params.max_tilt
+                    pos, vel, eta[2], dt, self.params.max_tilt
                 )
             self.collective = self._vz_loop.update(vz_target, vz, dt, self.rot[8], phys.max_thrust)
             tgt = AttitudeTarget(phi=phi_d, theta=theta_d, psi=self.target.psi)

@@ -26,7 +26,6 @@ from pymavlink.dialects.v20 import common as mavlink2
 from tetherkite.autopilot.streams import ONBOARD, PX4_STREAM_HZ, StreamScheduler
 from tetherkite.common import mavlink_codec
 from tetherkite.common.endpoint import MavlinkEndpoint
-from tetherkite.common.mavlink_codec import parse_datagram
 from tetherkite.common.transport import UDP
 
 # Messages that change the vehicle: with a key they must carry a good signature.
@@ -138,23 +137,17 @@ class UdpLink(MavlinkEndpoint):
     def receive(self, max_datagrams: int = 256) -> list:
         """Read waiting datagrams; return the good messages, counting everything else."""
         out = []
-        # self.read() and self.parse(data) inlined (two calls a datagram, one a poll fewer)
-        transport, mav = self.transport, self.mav
         for _ in range(max_datagrams):
             try:
-                got = transport.receive()
+                got = self.read()
             except OSError:
                 # e.g. ECONNREFUSED reported for an earlier send on Linux
                 continue
             if got is None:
                 break
-            self.datagrams += 1
             data, addr = got
-            msgs = parse_datagram(mav, data)
-            if msgs is None:
-                msgs = self._parse_pymavlink(data)
             follow = False
-            for m in msgs:
+            for m in self.parse(data):
                 # with a key only a proven signer may redirect the telemetry (PX4-like
                 # "answer whoever speaks" without one)
                 follow = follow or not self.signed or m.get_signed()

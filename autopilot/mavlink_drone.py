@@ -185,13 +185,6 @@ class DroneMavlink(MavlinkVehicle):
         thrust = c.collective / c.physics.max_thrust
         return (self.time_boot_ms, 0, q, t.phi_rate, -t.theta_rate, -t.psi_rate, thrust)
 
-    def _msg_LOCAL_POSITION_NED(self):
-        pose = self.pose_ned()
-        if pose is None:
-            return None
-        (n, e, d), (vn, ve, vd), _ = pose
-        return (self.time_boot_ms, n, e, d, vn, ve, vd)
-
     def _pose_ned(self):
         s = self.control.state
         if s is None:

@@ -9,7 +9,7 @@ exerts on the rover, newtons, NED) at the sensor's own sample times.
 
 The winch (when the world has one), as common.xml has it:
 
-- WINCH_STATUS at 10 Hz (:func:`winch_status_message`): time_usec (sim time), line_length [m],
+- WINCH_STATUS at 10 Hz (:func:`winch_status_fields`): time_usec (sim time), line_length [m],
   speed [m/s, + paying out], tension [**kg**, the spec's unit: the line force at the drum in
   kilogram-force, |F| / g_0 with g_0 = 9.80665 m/s^2], voltage and current NaN and temperature
   INT16_MAX (the spec's "unknown"), status MAV_WINCH_STATUS_* flags: HEALTHY (line intact),
@@ -39,7 +39,6 @@ from tetherkite.autopilot.commander import Result
 from tetherkite.autopilot.paramtable import rover_entries
 from tetherkite.autopilot.rover import RoverControl
 from tetherkite.autopilot.setpoints import parse_position_target
-from tetherkite.autopilot.streams import DUE_TOLERANCE
 from tetherkite.autopilot.vehicle import Answer, Command, MavlinkVehicle
 from tetherkite.autopilot.winch_control import LIMIT_TOLERANCE, WinchMode
 from tetherkite.common import frames
@@ -75,13 +74,9 @@ def winch_status_flags(length: float, speed: float, relaxed: bool, broken: bool,
     return flags
 
 
-def winch_status_message(t: float, winch, tension_n: float, limits):
-    """WINCH_STATUS of a ``WinchState`` at sim time ``t``, line force ``tension_n`` [N] -> kg."""
-    return mavlink2.MAVLink_winch_status_message(*winch_status_fields(t, winch, tension_n, limits))
-
-
 def winch_status_fields(t: float, winch, tension_n: float, limits) -> tuple:
-    """:func:`winch_status_message`'s constructor arguments."""
+    """WINCH_STATUS's constructor arguments for a ``WinchState`` at sim time ``t``, line force
+    ``tension_n`` [N] -> kg."""
     flags = winch_status_flags(
         float(winch.length), float(winch.speed), bool(winch.relaxed), bool(winch.broken), limits
     )
@@ -97,13 +92,9 @@ def winch_status_fields(t: float, winch, tension_n: float, limits) -> tuple:
     )
 
 
-def tether_message(sample):
-    """DEBUG_VECT "TETHER" of one load-cell sample: its sim time, its force in NED [N]."""
-    return mavlink2.MAVLink_debug_vect_message(*tether_fields(sample))
-
-
 def tether_fields(sample) -> tuple:
-    """:func:`tether_message`'s constructor arguments."""
+    """DEBUG_VECT "TETHER"'s constructor arguments for one load-cell sample: its sim time, its
+    force in NED [N]."""
     x, y, z = frames.enu_to_ned_floats(sample.force)
     return (b"TETHER", int(round(float(sample.t) * 1e6)), x, y, z)
 
@@ -162,9 +153,6 @@ class RoverMavlink(MavlinkVehicle):
             fields = tether_fields(sample)
             for link in self.links:
                 link.send_fields(DEBUG_VECT, fields)
-        if now + DUE_TOLERANCE < self._next_due and not self._notices:
-            self.now = now  # MavlinkVehicle.publish_due's early-out, without the call
-            return
         MavlinkVehicle.publish_due(self, now)  # not super(): a super object every physics step
 
     # -- telemetry out (each builder: the pymavlink constructor's arguments, vehicle.py) -------
@@ -190,13 +178,6 @@ class RoverMavlink(MavlinkVehicle):
         rot, (roll, pitch, yaw) = att
         p, q, r = frames.body_rate_flu_rows(rot, self.control.state.vehicles[3])
         return (self.time_boot_ms, roll, pitch, yaw, p, -q, -r)
-
-    def _msg_LOCAL_POSITION_NED(self):
-        pose = self.pose_ned()
-        if pose is None:
-            return None
-        (n, e, d), (vn, ve, vd), _ = pose
-        return (self.time_boot_ms, n, e, d, vn, ve, vd)
 
     def _pose_ned(self):
         s = self.control.state

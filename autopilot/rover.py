@@ -65,6 +65,7 @@ class RoverControl(VehicleControl):
         self.setpoint: PositionSetpoint | None = None
         self.state = None
         self.wheels = (0.0, 0.0)
+        self.braking = True  # brake() as the last control() found it (the wheels held)
         self.v_ref: tuple[float, float] = (0.0, 0.0)
         self._sp_cache: PositionSetpoint | None = None
         self._sp_world: tuple = (None, None)
@@ -123,7 +124,8 @@ class RoverControl(VehicleControl):
     def control(self, dt: float) -> tuple[float, float]:
         """Wheel speeds (left, right) [rad/s] (runs at the physics rate)."""
         s = self.state
-        if s is None or self.brake() or self.setpoint is None:
+        braking = self.braking = self.brake()
+        if s is None or braking or self.setpoint is None:
             self.wheels = (0.0, 0.0)
             self.v_ref = (0.0, 0.0)
             return self.wheels

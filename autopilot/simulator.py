@@ -175,7 +175,7 @@ class Simulator:
         world = self.world
         world.set_rotor_speeds(rotors)
         left, right = self.rover.control(self.dt)
-        world.set_rover_brake(self.rover.brake())
+        world.set_rover_brake(self.rover.braking)  # what control() just decided
         world.set_wheel_speeds(float(left), float(right))
         self.rover.actuate_winch(world, self.dt)
         world.step()

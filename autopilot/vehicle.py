@@ -320,13 +320,7 @@ class MavlinkVehicle:
         )
 
     def _msg_SYSTEM_TIME(self):
-        now = self.now
-        if now != self._ms_now:  # the tick marker's time: both fields from one step lookup
-            self._ms, usec = self.clock.ms_usec_at(now)
-            self._ms_now = now
-        else:
-            usec = self.clock.usec_at(now)
-        return (self._unix_base_us + usec, self._ms)
+        return (self._unix_base_us + self.clock.usec_at(self.now), self.time_boot_ms)
 
     def _msg_AUTOPILOT_VERSION(self):
         # flight_sw_version in PX4's encoding: major.minor.patch.type (0xFF = release)
@@ -353,6 +347,13 @@ class MavlinkVehicle:
         """Home's latitude, longitude [deg] and altitude [m AMSL]."""
         n, e, d = (float(v) for v in self.control.home_ned)
         return self.origin.to_global_floats(n, e, d)
+
+    def _msg_LOCAL_POSITION_NED(self):
+        pose = self.pose_ned()
+        if pose is None:
+            return None
+        (n, e, d), (vn, ve, vd), _ = pose
+        return (self.time_boot_ms, n, e, d, vn, ve, vd)
 
     def _msg_GLOBAL_POSITION_INT(self):
         """GLOBAL_POSITION_INT as PX4's streams/GLOBAL_POSITION_INT.hpp fills it: lat/lon

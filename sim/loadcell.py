@@ -26,20 +26,10 @@ class LoadCell:
     def __init__(self, params: LoadCellParams, rng: np.random.Generator):
         self.p = params
         self.rng = rng
-        self.bias = np.asarray(params.bias, dtype=float)
-        self._bias_f = tuple(float(b) for b in self.bias)  # per-axis floats for the sample path
+        self._bias_f = tuple(float(b) for b in params.bias)  # per-axis floats
         self.k = 0  # index of the next sampling instant
         self._t_prev = 0.0
         self._f_prev = None  # force [N] at the last step (array or 3 floats); None: none yet
-
-    def measure(self, true_force: np.ndarray) -> np.ndarray:
-        """Bias, noise and quantisation on a true force [N]."""
-        f = true_force + self.bias
-        if self.p.noise_std > 0:
-            f = f + self.rng.normal(0.0, self.p.noise_std, 3)
-        if self.p.resolution > 0:
-            f = np.round(f / self.p.resolution) * self.p.resolution
-        return f
 
     def update(self, t: float, true_force: np.ndarray) -> LoadCellSample | None:
         """Call after each physics step with its end time and the true force; returns the

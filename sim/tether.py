@@ -87,13 +87,6 @@ def link_inertia(m: float, seg: float, dt: float) -> float:
     return max(m * seg * seg / 12.0, STABLE_TENSION * seg * dt * dt)
 
 
-def z_axis(q) -> tuple[float, float, float]:
-    """Third column of the rotation matrix of a quaternion (x, y, z, w): the body's +z in the
-    world (plain floats: cheaper than ``getMatrixFromQuaternion`` plus a reshape)."""
-    x, y, z, w = q
-    return (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
-
-
 def chain_layout(a: np.ndarray, d: np.ndarray, length: float, n: int) -> np.ndarray:
     """N + 1 joint points of a chain of N links of length s = l / N from a to d (the links are
     exactly s long: the multibody's are rigid). Straight towards a if |d - a| >= l (the first end
@@ -256,7 +249,7 @@ class Tether:
         cid, body, h = self.cid, self.body, self._half
         pos, q = _base_pose(body, cid)
         v0 = _base_velocity(body, cid)[0]
-        x, y, z, w = q  # the base's +z in the world (``z_axis``, inlined: hot path)
+        x, y, z, w = q  # the base's +z in the world (the rotation's third column)
         ax, ay, az = 2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)
         com, vel, axis = [pos], [v0], [(ax, ay, az)]
         joints = [(pos[0] - h * ax, pos[1] - h * ay, pos[2] - h * az)]
@@ -414,16 +407,6 @@ class Tether:
             seg_t[i] = 0.5 * ((fx - fpx) * ax + (fy - fpy) * ay + (fz - fpz) * az)
             fpx, fpy, fpz = -fx, -fy, -fz
         return (fpx, fpy, fpz), seg_t  # f_drone = -(force on the last link from the drone)
-
-    @property
-    def f_drone(self) -> tuple[float, float, float]:
-        """Force of the tether on the drone [N, world] over the last step."""
-        return self.walk(self._walk)[0]
-
-    @property
-    def seg_tension(self) -> list[float]:
-        """Tension [N] of each link over the last step (positive pulling), rover end first."""
-        return self.walk(self._walk)[1]
 
 
 _NO_CONTACT: dict = {}

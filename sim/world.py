@@ -304,12 +304,13 @@ class World:
         # the motors keep their targets between steps: the caller sends them only when they
         # change (the autopilot sets both every step); wanted = (brake, wheel targets)
         self._wheels_applied = wanted
+        brake, targets = wanted
         rp = self.params.rover
-        if self._brake:
+        if brake:
             left = right = 0.0
             force = rp.brake_torque
         else:
-            (left, right), force = self._wheel_targets, rp.max_wheel_torque
+            (left, right), force = targets, rp.max_wheel_torque
         # both wheels in one call (0.47 us against 0.73 for two setJointMotorControl2), positional:
         # pybullet parses keywords slower; targetPositions and positionGains are
         # setJointMotorControl2's defaults (unused by VELOCITY_CONTROL), velocityGains its 1.0
