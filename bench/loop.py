@@ -1,8 +1,8 @@
 """Closed-loop speed and CPU cost: the paper's fuzzy scenario in lockstep, both transports, beside
 the bare world.
 
-Measured in this one run, interleaved (udp, memory, udp pipelined, bare; ``--repeat`` times), on
-the same scenario's world:
+Measured in this one run, interleaved (udp, memory, memory with logs inline, udp pipelined, bare;
+``--repeat`` times), on the same scenario's world:
 
 - closed loop over UDP: `tetherkite sim --lockstep` and `tetherkite mission --lockstep` as two
   processes joined by MAVLink on loopback, timed from the moment the mission is up until the
@@ -12,7 +12,11 @@ the same scenario's world:
   simulator steps tick k+1's physics while the client computes tick k;
 - closed loop in memory (the default of `tetherkite run`, `check` and sweeps): one process
   running both over the in-memory transport (tetherkite.app.inprocess), timed from the moment its
-  modules are imported until the run has written its files;
+  modules are imported until the run has written its files; its client hands the formatting of
+  log.csv and explain.jsonl to a forked log writer process (tetherkite.mission.log_writer), whose
+  CPU is counted with the run's;
+- the same with the logs formatted inline, in the run's one process (``TETHERKITE_LOG_WRITER=
+  inline``, as in a sweep's Dask workers): the log writer's gain, side by side;
 - bare physics: the same `tetherkite.sim.world.World` stepped for the same sim time with constant
   rotor speeds and no controllers, no MAVLink, no processes.
 
@@ -31,14 +35,16 @@ checkout as it is.
 
 Prints a table (best and range of N), then as its last line, for the default (memory) path,
 `{"closed_loop_rtf": ..., "bare_physics_rtf": ..., "overhead_ratio": ..., "sim_s_per_cpu_s": ...,
-"segments": ..., "pipelined_udp_rtf": ..., "pipelined_udp_sim_s_per_cpu_s": ...}` (best of N;
-the first five for the memory path).
+"segments": ..., "pipelined_udp_rtf": ..., "pipelined_udp_sim_s_per_cpu_s": ...,
+"logs_inline_rtf": ..., "logs_inline_sim_s_per_cpu_s": ...}` (best of N; the first five for the
+memory path).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -51,6 +57,7 @@ sys.path.insert(0, str(ROOT))
 
 from tetherkite.app.run import free_udp_ports  # noqa: E402
 from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
+from tetherkite.mission.log_writer import ENV as LOG_WRITER_ENV  # noqa: E402
 
 # The memory path's process: imports first, says so, then runs (run_dir holds scenario.toml)
 MEMORY_DRIVER = """
@@ -115,9 +122,14 @@ def pipelined_copy(scenario: Path, folder: Path) -> Path:
     return copy
 
 
-def memory_seconds(scenario: Path, folder: Path) -> tuple[float, float]:
-    """(wall s from the process's imports done to its end, CPU s of the process)."""
+def memory_seconds(scenario: Path, folder: Path, logs_inline: bool = False) -> tuple[float, float]:
+    """(wall s from the process's imports done to its end, CPU s of the process and of its log
+    writer); ``logs_inline``: the client formats its logs itself (TETHERKITE_LOG_WRITER=inline)."""
     cpu0 = _children_cpu()
+    env = dict(os.environ)
+    env.pop(LOG_WRITER_ENV, None)
+    if logs_inline:
+        env[LOG_WRITER_ENV] = "inline"
     run_dir = folder / "run"
     run_dir.mkdir()
     (run_dir / "scenario.toml").write_text(load_scenario(scenario).text, encoding="utf-8")
@@ -126,6 +138,7 @@ def memory_seconds(scenario: Path, folder: Path) -> tuple[float, float]:
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
+        env=env,
     )
     proc.stdout.readline()  # "up"
     start = time.perf_counter()
@@ -177,13 +190,20 @@ def main() -> int:
     scenario = scenario_path(args.scenario)
     scen = load_scenario(scenario)
     duration = scen.duration
-    runs: dict[str, list[tuple[float, float]]] = {"udp": [], "memory": [], "pipelined": []}
+    runs: dict[str, list[tuple[float, float]]] = {
+        "udp": [],
+        "memory": [],
+        "inline": [],
+        "pipelined": [],
+    }
     bare: list[float] = []
     for _ in range(max(1, args.repeat)):
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             runs["udp"].append(udp_seconds(scenario, Path(tmp)))
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             runs["memory"].append(memory_seconds(scenario, Path(tmp)))
+        with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
+            runs["inline"].append(memory_seconds(scenario, Path(tmp), logs_inline=True))
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             copy = pipelined_copy(scenario, Path(tmp))
             runs["pipelined"].append(udp_seconds(copy, Path(tmp)))
@@ -197,6 +217,7 @@ def main() -> int:
     cases = (
         ("udp", "closed loop, udp (2 proc)"),
         ("memory", "closed loop, memory"),
+        ("inline", "  the same, logs inline"),
         ("pipelined", "udp pipelined (latency 1)"),
     )
     for name, label in cases:
@@ -220,6 +241,8 @@ def main() -> int:
                 "segments": scen.world.tether.segments,
                 "pipelined_udp_rtf": round(fig["pipelined"][0], 2),
                 "pipelined_udp_sim_s_per_cpu_s": round(fig["pipelined"][1], 2),
+                "logs_inline_rtf": round(fig["inline"][0], 2),
+                "logs_inline_sim_s_per_cpu_s": round(fig["inline"][1], 2),
             }
         )
     )

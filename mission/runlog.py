@@ -7,6 +7,12 @@ wall seconds, every ``MAX_PENDING`` rows and at ``close``: a client that raises,
 killed client (SIGKILL) loses at most the rows of the last 0.25 s of wall time. The
 explanations are built then too, from the numbers the controller kept
 (``tetherkite.mission.explain.TickExplanation``), in the same bytes as ``json`` writes the dicts.
+
+Where it may (``tetherkite.mission.log_writer.can_fork``: a one-thread POSIX process, as
+``tetherkite run``, ``mission`` and ``check`` are) the formatting is not done in the client at
+all: each batch of kept values, at most ``BATCH_ROWS`` rows, is handed to a forked log writer
+process that formats and writes it on the other core (the same bytes; the same guarantees, see
+that module), while the client flies on.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import numpy as np
 
 from tetherkite.common.frames import swap_enu_ned
 from tetherkite.mission.explain import TickExplanation
+from tetherkite.mission.log_writer import LogWriterProcess, can_fork
 
 CSV_COLUMNS: tuple[str, ...] = (
     "t",
@@ -96,6 +103,11 @@ def _cell(value) -> str | int | float:
 FLUSH_EVERY_S = 0.25
 #: rows held at most between flushes (a lockstep run at 20x real time writes ~250 per flush)
 MAX_PENDING = 2048
+#: rows per batch handed to a log writer process: small batches keep it busy beside the flight
+#: (~50 kB of pickle each, within a pipe's buffer), so little is left for it at the end
+BATCH_ROWS = 50
+#: RunLog's ``writer`` choices
+WRITERS = ("auto", "process", "inline")
 
 
 class _BufferedLog:
@@ -105,28 +117,49 @@ class _BufferedLog:
     ``faults.mission_stop_at`` closes its logs and so has every row on disk; a killed one
     (SIGKILL) loses the rows of at most the last ``flush_every`` wall seconds."""
 
+    #: the name a log writer process knows this log by (``tetherkite.mission.log_writer``)
+    kind = ""
+
     def __init__(self, path: str | os.PathLike[str], flush_every: float = FLUSH_EVERY_S):
         self._file = open(path, "w", newline="")  # noqa: SIM115 - closed in close()
         self._pending: list = []
         self.flush_every = flush_every
         self._due = time.monotonic() + flush_every
+        self._max_pending = MAX_PENDING
+        self._handoff = None  # a LogWriterProcess that formats and writes the batches, if any
 
     def _add(self, item) -> None:
         pending = self._pending
         pending.append(item)
-        if len(pending) >= MAX_PENDING or time.monotonic() >= self._due:
+        if len(pending) >= self._max_pending or time.monotonic() >= self._due:
             self.flush()
 
+    def hand_to(self, writer, batch_rows: int = MAX_PENDING) -> None:
+        """From now on hand each batch of at most ``batch_rows`` rows to ``writer`` (a
+        ``LogWriterProcess``, which writes and flushes the file) instead of formatting it; None:
+        format them here again."""
+        self._handoff, self._max_pending = writer, batch_rows
+
     def flush(self) -> None:
-        """Format the pending rows, write them and flush the file."""
+        """Format the pending rows, write them and flush the file (or hand them to the log
+        writer process, which does)."""
+        writer = self._handoff
         if self._pending:
-            self._format(self._pending)
+            if writer is None:
+                self._format(self._pending)
+            else:
+                writer.send(self.kind, self._pending)
             self._pending = []
-        self._file.flush()
+        if writer is None or writer.failed is not None:
+            self._file.flush()
         self._due = time.monotonic() + self.flush_every
 
-    def _format(self, items: list) -> None:
+    def _text(self, items: list) -> str:
+        """The file's text of a batch of rows."""
         raise NotImplementedError
+
+    def _format(self, items: list) -> None:
+        self._file.write(self._text(items))
 
     def close(self) -> None:
         if not self._file.closed:
@@ -179,6 +212,8 @@ def _csv_writer_line(row: list) -> str:
 class CsvLog(_BufferedLog):
     """One row per control tick; unknown column names are a programming error."""
 
+    kind = "csv"
+
     def __init__(self, path: str | os.PathLike[str], flush_every: float = FLUSH_EVERY_S):
         super().__init__(path, flush_every)
         self._writer = csv.writer(self._file)
@@ -201,8 +236,8 @@ class CsvLog(_BufferedLog):
         self.rows += 1
         self._add(values)
 
-    def _format(self, items: list) -> None:
-        self._file.write("".join([_csv_line(row) for row in items]))
+    def _text(self, items: list) -> str:
+        return "".join([_csv_line(row) for row in items])
 
 
 _NDARRAY = np.ndarray
@@ -270,6 +305,8 @@ def _explanation_line(t, expl) -> str:
 class JsonlLog(_BufferedLog):
     """One JSON object per line (the fuzzy decisions of each tick)."""
 
+    kind = "jsonl"
+
     def __init__(self, path: str | os.PathLike[str], flush_every: float = FLUSH_EVERY_S):
         super().__init__(path, flush_every)
         self.lines = 0
@@ -279,8 +316,8 @@ class JsonlLog(_BufferedLog):
         self.lines += 1
         self._add((t, explanation))
 
-    def _format(self, items: list) -> None:
-        self._file.write("".join([_explanation_line(t, e) + "\n" for t, e in items]))
+    def _text(self, items: list) -> str:
+        return "".join([_explanation_line(t, e) + "\n" for t, e in items])
 
 
 class RunLog:
@@ -288,11 +325,33 @@ class RunLog:
     columns of ``CSV_COLUMNS``) and ``explain.jsonl`` (the fuzzy decision of each tick).
 
     Each tick keeps its values; they are formatted after it, in bulk (``_BufferedLog``: on disk
-    within ``FLUSH_EVERY_S`` wall seconds, and all of them once ``close`` returns)."""
+    within ``FLUSH_EVERY_S`` wall seconds, and all of them once ``close`` returns), by a log
+    writer process where one may be forked."""
 
-    def __init__(self, log_dir: str | os.PathLike[str], flush_every: float = FLUSH_EVERY_S):
+    def __init__(
+        self,
+        log_dir: str | os.PathLike[str],
+        flush_every: float = FLUSH_EVERY_S,
+        writer: str = "auto",
+    ):
+        """``writer``: "process" formats and writes the rows in a helper process
+        (``tetherkite.mission.log_writer``), "inline" in this one, "auto" the first where it
+        may be forked (``log_writer.can_fork``). The files are the same bytes either way."""
+        if writer not in WRITERS:
+            raise ValueError(f"writer: expected one of {', '.join(WRITERS)}, got {writer!r}")
+        if writer == "process" and not hasattr(os, "fork"):
+            raise ValueError("writer: 'process' needs os.fork (POSIX); use 'auto' or 'inline'")
         self.csv = CsvLog(os.path.join(log_dir, "log.csv"), flush_every)
         self.explain = JsonlLog(os.path.join(log_dir, "explain.jsonl"), flush_every)
+        self.writer: LogWriterProcess | None = None
+        if writer == "process" or (writer == "auto" and can_fork()):
+            try:
+                self.writer = LogWriterProcess({"csv": self.csv, "jsonl": self.explain})
+            except BaseException:
+                self.close()
+                raise
+            for log in (self.csv, self.explain):
+                log.hand_to(self.writer, BATCH_ROWS)
 
     def write(self, t: float, drone, rover, out) -> None:
         """One tick: ``drone``/``rover`` are the vehicles' states (tetherkite.mission.telemetry),
@@ -362,9 +421,21 @@ class RunLog:
 
     def close(self) -> None:
         try:
-            self.csv.close()
+            try:
+                try:
+                    self.csv.flush()
+                finally:
+                    self.explain.flush()
+            finally:
+                # the writer process writes what it was handed (and what it could not, the
+                # client writes) before the files close
+                if self.writer is not None:
+                    self.writer.close()
         finally:
-            self.explain.close()
+            try:
+                self.csv.close()
+            finally:
+                self.explain.close()
 
 
 _NAN3 = [math.nan, math.nan, math.nan]

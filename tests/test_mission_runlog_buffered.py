@@ -11,6 +11,7 @@ import csv
 import io
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -108,8 +109,9 @@ def _tick(t):
     return [t, "OFFBOARD", True] + [t] * (len(runlog.CSV_COLUMNS) - 3)
 
 
-def test_every_row_on_disk_once_closed(tmp_path):
-    log = runlog.RunLog(tmp_path, flush_every=1e9)  # nothing flushed on time
+@pytest.mark.parametrize("writer", ["inline", "process"])
+def test_every_row_on_disk_once_closed(tmp_path, writer):
+    log = runlog.RunLog(tmp_path, flush_every=1e9, writer=writer)  # nothing flushed on time
     for k in range(runlog.MAX_PENDING + 10):  # one flush on the count, the rest at close
         log.csv.write_values(_tick(k / 50))
         log.explain.write_explanation(k / 50, None)
@@ -123,12 +125,35 @@ def test_every_row_on_disk_once_closed(tmp_path):
     )
 
 
-def test_rows_on_disk_once_the_flush_time_has_passed(tmp_path):
-    log = runlog.RunLog(tmp_path, flush_every=0.0)  # due at every write
+def _soon(read, want, within=10.0):
+    """``read()`` once it equals ``want`` (polled: a log writer process writes on its own time),
+    or its last value after ``within`` wall seconds."""
+    deadline = time.monotonic() + within
+    while (got := read()) != want and time.monotonic() < deadline:
+        time.sleep(0.005)
+    return got
+
+
+@pytest.mark.parametrize("writer", ["inline", "process"])
+def test_rows_on_disk_once_the_flush_time_has_passed(tmp_path, writer):
+    log = runlog.RunLog(tmp_path, flush_every=0.0, writer=writer)  # due at every write
     log.csv.write_values(_tick(0.02))
     log.explain.write_explanation(0.02, None)
-    assert len((tmp_path / "log.csv").read_text().splitlines()) == 2  # header and the row
-    assert (tmp_path / "explain.jsonl").read_text() == '{"t":0.02,"pitch":null,"yaw":null}\n'
+    if writer == "inline":  # written by the write itself
+        assert len((tmp_path / "log.csv").read_text().splitlines()) == 2  # header and the row
+    else:  # handed over at once, written by the child while the client goes on
+        assert log.writer is not None and log.writer.pid > 0
+
+    def rows():
+        return len((tmp_path / "log.csv").read_text().splitlines())
+
+    def explained():
+        return (tmp_path / "explain.jsonl").read_text()
+
+    assert _soon(rows, 2) == 2
+    assert _soon(explained, '{"t":0.02,"pitch":null,"yaw":null}\n') == (
+        '{"t":0.02,"pitch":null,"yaw":null}\n'
+    )
     log.close()
 
 

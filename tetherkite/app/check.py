@@ -43,6 +43,13 @@ def _one(scenario_ref: str, run_dir: str) -> dict[str, Any]:
     return summary
 
 
+def _logs_inline() -> None:
+    """A worker's runs format their logs in their own process."""
+    from tetherkite.mission.log_writer import ENV
+
+    os.environ[ENV] = "inline"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="tetherkite check", description=__doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="*", help="packaged names or TOML files (default: all)")
@@ -62,7 +69,13 @@ def main(argv: list[str] | None = None) -> int:
     root.mkdir(parents=True, exist_ok=True)
     jobs = max(1, args.jobs or os.cpu_count() or 1)
     results: dict[str, dict[str, Any]] = {}
-    with ProcessPoolExecutor(max_workers=min(jobs, len(loaded))) as pool:
+    workers = min(jobs, len(loaded))
+    # runs on every core: each formats its own logs (a log writer process per run would only
+    # add its CPU, with no core left idle for it; tetherkite.mission.log_writer)
+    fills_cores = workers >= (os.cpu_count() or 1)
+    with ProcessPoolExecutor(
+        max_workers=workers, initializer=_logs_inline if fills_cores else None
+    ) as pool:
         futures = {}
         for k, (_ref, s) in enumerate(loaded):
             run_dir = root / f"{k:02d}-{s.name}"

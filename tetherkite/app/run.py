@@ -166,13 +166,16 @@ class _Bar:
             TextColumn("t = {task.completed:6.2f} / {task.total:g} s"),
             TextColumn("rtf {task.fields[rtf]}"),
             TimeElapsedColumn(),
+            # redrawn at each update (twice a wall second): no refresh thread, so that the run
+            # stays one thread and may fork its log writer (tetherkite.mission.log_writer)
+            auto_refresh=False,
         )
         self.task = self.progress.add_task("sim", total=duration, rtf="-")
         self.progress.start()
 
     def update(self, t: float, rtf: float) -> None:
         if self.progress is not None:
-            self.progress.update(self.task, completed=t, rtf=f"{rtf:.2f}x")
+            self.progress.update(self.task, completed=t, rtf=f"{rtf:.2f}x", refresh=True)
 
     def close(self) -> None:
         if self.progress is not None:
