@@ -275,11 +275,7 @@ def _child_main(data_fd: int, ack_fd: int, logs: dict, keep: set[int]) -> None:
         # nothing the client left must be finalised here (a World's __del__ would disconnect
         # pybullet): no collection, and os._exit at the end
         gc.disable()
-        low = 3  # the client's other descriptors (sockets, files) are not the child's to hold
-        for fd in sorted(keep):
-            os.closerange(low, fd)
-            low = fd + 1
-        os.closerange(low, _max_fd())
+        _close_all_but(keep)  # the client's other descriptors (sockets, files) are not its own
         os.write(ack_fd, _ACK.pack(0, 0))  # ready (seq 0: no batch)
         fuzzy: dict[int, object] = {}
         acking = True
@@ -325,8 +321,20 @@ def _rebuilt(expl, fuzzy: dict):
     return TickExplanation(axes, expl.top)
 
 
-def _max_fd() -> int:
+def _close_all_but(keep: set[int]) -> None:
+    """Close every descriptor above stderr that is not in ``keep``: those open, where the system
+    lists them (/proc/self/fd), else every number up to the limit."""
     try:
-        return os.sysconf("SC_OPEN_MAX")
-    except (AttributeError, ValueError, OSError):
-        return 1024
+        fds = [int(name) for name in os.listdir("/proc/self/fd")]
+    except (OSError, ValueError):
+        try:
+            limit = os.sysconf("SC_OPEN_MAX")
+        except (AttributeError, ValueError, OSError):
+            limit = 1024
+        fds = range(3, limit)
+    for fd in fds:
+        if fd > 2 and fd not in keep:
+            try:
+                os.close(fd)
+            except OSError:
+                pass  # the listing's own descriptor, already closed
