@@ -15,7 +15,7 @@ Measured in this one run, interleaved (udp, memory, memory with logs inline, udp
   modules are imported until the run has written its files; its client hands the formatting of
   log.csv and explain.jsonl to a forked log writer process (tetherkite.mission.log_writer), whose
   CPU is counted with the run's;
-- the same with the logs formatted inline, in the run's one process (``TETHERKITE_LOG_WRITER=
+- the same with the logs formatted inline, in the run's one process (``TETHERKITE_WRITERS=
   inline``, as in a sweep's Dask workers): the log writer's gain, side by side;
 - bare physics: the same `tetherkite.sim.world.World` stepped for the same sim time with constant
   rotor speeds and no controllers, no MAVLink, no processes.
@@ -57,7 +57,7 @@ sys.path.insert(0, str(ROOT))
 
 from tetherkite.app.run import free_udp_ports  # noqa: E402
 from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
-from tetherkite.mission.log_writer import ENV as LOG_WRITER_ENV  # noqa: E402
+from tetherkite.common.writer_process import ENV as WRITERS_ENV  # noqa: E402
 
 # The memory path's process: imports first, says so, then runs (run_dir holds scenario.toml)
 MEMORY_DRIVER = """
@@ -124,12 +124,12 @@ def pipelined_copy(scenario: Path, folder: Path) -> Path:
 
 def memory_seconds(scenario: Path, folder: Path, logs_inline: bool = False) -> tuple[float, float]:
     """(wall s from the process's imports done to its end, CPU s of the process and of its log
-    writer); ``logs_inline``: the client formats its logs itself (TETHERKITE_LOG_WRITER=inline)."""
+    writer); ``logs_inline``: the client formats its logs itself (TETHERKITE_WRITERS=inline)."""
     cpu0 = _children_cpu()
     env = dict(os.environ)
-    env.pop(LOG_WRITER_ENV, None)
+    env.pop(WRITERS_ENV, None)
     if logs_inline:
-        env[LOG_WRITER_ENV] = "inline"
+        env[WRITERS_ENV] = "inline"
     run_dir = folder / "run"
     run_dir.mkdir()
     (run_dir / "scenario.toml").write_text(load_scenario(scenario).text, encoding="utf-8")

@@ -8,7 +8,7 @@ killed client (SIGKILL) loses at most the rows of the last 0.25 s of wall time. 
 explanations are built then too, from the numbers the controller kept
 (``tetherkite.mission.explain.TickExplanation``), in the same bytes as ``json`` writes the dicts.
 
-Where it may (``tetherkite.mission.log_writer.can_fork``: a one-thread POSIX process, as
+Where it may (``tetherkite.common.writer_process.can_fork``: a one-thread POSIX process, as
 ``tetherkite run``, ``mission`` and ``check`` are) the formatting is not done in the client at
 all: each batch of kept values, at most ``BATCH_ROWS`` rows, is handed to a forked log writer
 process that formats and writes it on the other core (the same bytes; the same guarantees, see
@@ -28,8 +28,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from tetherkite.common.frames import swap_enu_ned
+from tetherkite.common.writer_process import can_fork
 from tetherkite.mission.explain import TickExplanation
-from tetherkite.mission.log_writer import LogWriterProcess, can_fork
+from tetherkite.mission.log_writer import LogWriterProcess
 
 CSV_COLUMNS: tuple[str, ...] = (
     "t",
@@ -336,7 +337,7 @@ class RunLog:
     ):
         """``writer``: "process" formats and writes the rows in a helper process
         (``tetherkite.mission.log_writer``), "inline" in this one, "auto" the first where it
-        may be forked (``log_writer.can_fork``). The files are the same bytes either way."""
+        may be forked (``writer_process.can_fork``). The files are the same bytes either way."""
         if writer not in WRITERS:
             raise ValueError(f"writer: expected one of {', '.join(WRITERS)}, got {writer!r}")
         if writer == "process" and not hasattr(os, "fork"):

@@ -20,7 +20,8 @@ from collections.abc import Mapping
 import numpy as np
 import pytest
 
-from tetherkite.mission import log_writer, runlog
+from tetherkite.common import writer_process
+from tetherkite.mission import runlog
 from tetherkite.mission.control_config import ControllerConfig
 from tetherkite.mission.explain import TickExplanation
 from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
@@ -163,7 +164,7 @@ def test_a_batch_written_but_not_acknowledged_is_not_written_twice(tmp_path, mon
     one, two = tmp_path / "inline", tmp_path / "process"
     one.mkdir(), two.mkdir()
     _write(one, ticks, "inline").close()
-    parent, real = os.getpid(), log_writer._ACK
+    parent, real = os.getpid(), writer_process._ACK
 
     class DiesBeforeTheThirdAck:
         size = real.size
@@ -175,7 +176,7 @@ def test_a_batch_written_but_not_acknowledged_is_not_written_twice(tmp_path, mon
                 os._exit(3)
             return real.pack(seq, end)
 
-    monkeypatch.setattr(log_writer, "_ACK", DiesBeforeTheThirdAck)
+    monkeypatch.setattr(writer_process, "_ACK", DiesBeforeTheThirdAck)
     _write(two, ticks, "process").close()
     assert _files(two) == _files(one)
 
@@ -242,20 +243,20 @@ def test_the_writer_holds_none_of_the_clients_sockets(tmp_path):
 
 
 def test_forked_only_where_it_is_safe(tmp_path, monkeypatch):
-    assert log_writer.can_fork()  # pytest runs the tests in one thread
+    assert writer_process.can_fork()  # pytest runs the tests in one thread
     stop = threading.Event()
     thread = threading.Thread(target=stop.wait)
     thread.start()
     try:
-        assert not log_writer.can_fork()
+        assert not writer_process.can_fork()
         log = runlog.RunLog(tmp_path, writer="auto")
         assert log.writer is None  # formatted inline
         log.close()
     finally:
         stop.set()
         thread.join()
-    monkeypatch.setenv(log_writer.ENV, "inline")
-    assert not log_writer.can_fork()
-    monkeypatch.delenv(log_writer.ENV)
+    monkeypatch.setenv(writer_process.ENV, "inline")
+    assert not writer_process.can_fork()
+    monkeypatch.delenv(writer_process.ENV)
     with pytest.raises(ValueError, match="writer: expected one of auto, process, inline"):
         runlog.RunLog(tmp_path, writer="thread")

@@ -45,7 +45,7 @@ def _one(scenario_ref: str, run_dir: str) -> dict[str, Any]:
 
 def _logs_inline() -> None:
     """A worker's runs format their logs in their own process."""
-    from tetherkite.mission.log_writer import ENV
+    from tetherkite.common.writer_process import ENV
 
     os.environ[ENV] = "inline"
 
