@@ -36,7 +36,9 @@ from tetherkite.autopilot.mavlink_rover import RoverMavlink
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.rover import RoverControl, RoverPhysics
 from tetherkite.autopilot.truth import TruthRecorder
+from tetherkite.autopilot.truth_writer import TruthProcess
 from tetherkite.common.geodesy import GeodeticOrigin
+from tetherkite.common.writer_process import can_fork
 
 TICK0_RESEND_S = 0.2
 # Real time: less far behind the wall clock [s] the steps due are caught up, farther the schedule
@@ -129,7 +131,10 @@ class Simulator:
         self.drone_mavlink = DroneMavlink(self.drone, drone_ports, **edge)
         self.rover_mavlink = RoverMavlink(self.rover, rover_ports, **edge)
         self.mavlink = (self.drone_mavlink, self.rover_mavlink)
-        self.truth = TruthRecorder() if record_truth else None
+        # the truth recorded in a forked child where one may be (tetherkite.autopilot.truth_writer)
+        self.truth: TruthProcess | TruthRecorder | None = None
+        if record_truth:
+            self.truth = TruthProcess(self.world) if can_fork() else TruthRecorder()
         self.tick = 0
         self.lockstep_timeouts = 0
         self.steps = 0
@@ -196,7 +201,7 @@ class Simulator:
     def _record_tick(self) -> None:
         if self.truth is not None:
             c = self.drone.commander
-            self.truth.add(self.state.full(), int(c.mode.main), c.armed)
+            self.truth.add_view(self.state, int(c.mode.main), c.armed)
 
     # -- clocks -------------------------------------------------------------------------
     def run(
@@ -398,6 +403,11 @@ class Simulator:
             ready = select.select(fds, [], [], min(timeout - (now - started), 0.05))[0]
 
     def close(self) -> None:
-        for m in self.mavlink:
-            m.close()
-        self.world.close()
+        """The links, the world and the truth recorder (what was not saved is gone)."""
+        try:
+            for m in self.mavlink:
+                m.close()
+            self.world.close()
+        finally:
+            if self.truth is not None:
+                self.truth.close()

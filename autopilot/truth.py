@@ -7,7 +7,11 @@ its own in a spool folder (beside the target when :meth:`TruthRecorder.spool_bes
 :meth:`TruthRecorder.save` writes truth.npz from those files a block at a time, exactly as
 ``np.savez_compressed(path, **arrays)`` of the whole run would (same names, order, dtypes,
 shapes and bytes), to a temporary file renamed over the target when complete: a crash leaves the
-previous file or none, never half of one.
+previous file or none, never half of one. When the run's tick count is known ahead
+(:meth:`TruthRecorder.expect`: a lockstep run's), each member is compressed as its rows are
+spooled, by the same compressor on the same bytes (a deflate stream does not depend on how its
+input is split), and ``save`` only writes them out; where the recorder runs in a writer process
+(``tetherkite.autopilot.truth_writer``) that compressing is on the other core, during the run.
 
 Arrays: one per WorldState field, named as the field, in field order, then ``drone_mode``
 (PX4 main mode) and ``armed``. A dataclass-valued field (``loadcell``: a LoadCellSample or None)
@@ -20,12 +24,14 @@ truth.npz, with the row shapes given there).
 from __future__ import annotations
 
 import dataclasses
+import io
 import operator
 import os
 import shutil
 import tempfile
 import weakref
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -45,15 +51,73 @@ class TruthError(ValueError):
     """A WorldState that cannot be recorded as arrays (the message names the field)."""
 
 
-class _Column:
-    """One array of truth.npz being grown: its dtype, row shape, rows and spool file."""
+def _npy_header(dtype: np.dtype, shape: tuple[int, ...]) -> bytes:
+    """The .npy header ``np.savez`` writes for an array of ``dtype`` and ``shape``."""
+    out = io.BytesIO()
+    header = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": shape}
+    np.lib.format.write_array_header_1_0(out, header)
+    return out.getvalue()
 
-    def __init__(self, path: Path, dtype: np.dtype, row_shape: tuple[int, ...]):
+
+class _DeflateAhead:
+    """A column's truth.npz member compressed as its rows come (for ``expected`` rows in all):
+    the raw deflate stream zipfile makes of the member (its compressor, fed the same bytes: the
+    stream does not depend on how they are split), kept in a file beside the column's."""
+
+    def __init__(self, path: Path, dtype: np.dtype, row_shape: tuple[int, ...], expected: int):
+        self.expected = expected
+        self.path = path
+        self.file = open(path, "wb")  # noqa: SIM115 - closed in close()
+        # what zipfile compresses a ZIP_DEFLATED member with (its _get_compressor, no level)
+        self._z = zlib.compressobj(zlib.Z_DEFAULT_COMPRESSION, zlib.DEFLATED, -15)
+        self.feed(_npy_header(dtype, (expected, *row_shape)))
+
+    def feed(self, data: bytes) -> None:
+        self.file.write(self._z.compress(data))
+
+    def finish(self) -> None:
+        self.file.write(self._z.flush())
+        self.file.close()
+
+    def close(self) -> None:
+        self.file.close()
+
+
+class _Precompressed:
+    """Stands in for a zipfile member's compressor: hands out the stream deflated ahead, as much
+    at each write as the write's raw bytes (the stream is shorter), the rest at the end."""
+
+    def __init__(self, path: Path):
+        self._file = open(path, "rb")  # noqa: SIM115 - closed in flush()
+
+    def compress(self, data) -> bytes:
+        return self._file.read(len(data))
+
+    def flush(self) -> bytes:
+        rest = self._file.read()
+        self._file.close()
+        return rest
+
+
+class _Column:
+    """One array of truth.npz being grown: its dtype, row shape, rows and spool file (and, with
+    ``expected`` rows, its member deflated ahead)."""
+
+    def __init__(
+        self,
+        path: Path,
+        dtype: np.dtype,
+        row_shape: tuple[int, ...],
+        expected: int | None = None,
+    ):
         self.path = path
         self.dtype = np.dtype(dtype)
         self.row_shape = tuple(row_shape)
         self.rows = 0
         self.file = open(path, "ab")  # noqa: SIM115 - open for the whole run, closed in close()
+        self.ahead: _DeflateAhead | None = None
+        if expected is not None:
+            self.ahead = _DeflateAhead(path.with_suffix(".z"), self.dtype, self.row_shape, expected)
 
     def append(self, block: np.ndarray, name: str) -> None:
         if tuple(block.shape[1:]) != self.row_shape:
@@ -66,11 +130,33 @@ class _Column:
             if wider != self.dtype:
                 self._promote(wider)
             block = block.astype(self.dtype)
-        self.file.write(np.ascontiguousarray(block).tobytes())
+        data = np.ascontiguousarray(block).tobytes()
+        self.file.write(data)
         self.rows += len(block)
+        if self.ahead is not None:
+            if self.rows > self.ahead.expected:  # more rows than foreseen: deflated at save
+                self._drop_ahead()
+            else:
+                self.ahead.feed(data)
+
+    def _drop_ahead(self) -> None:
+        if self.ahead is not None:
+            self.ahead.close()
+            self.ahead.path.unlink(missing_ok=True)
+            self.ahead = None
+
+    def precompressed(self) -> _Precompressed | None:
+        """The member's stream deflated ahead, if it holds every row (else None)."""
+        ahead = self.ahead
+        if ahead is None or self.rows != ahead.expected:
+            return None
+        ahead.finish()
+        self.ahead = None
+        return _Precompressed(ahead.path)
 
     def _promote(self, dtype: np.dtype) -> None:
         """Rewrite the rows so far as ``dtype`` (np.asarray of all rows would have promoted)."""
+        self._drop_ahead()  # its header and bytes were of the narrower type
         old, new = self.read(), self.path.with_suffix(".promoted")  # read() flushes: still open
         self.file.close()
         new.write_bytes(old.astype(dtype).tobytes())
@@ -89,6 +175,8 @@ class _Column:
 
     def close(self) -> None:
         self.file.close()
+        if self.ahead is not None:
+            self.ahead.close()
 
 
 class TruthRecorder:
@@ -115,6 +203,9 @@ class TruthRecorder:
         self._leading_none: dict[str, int] = {}  # rows of None before the subfields were known
         self._plain: set[str] = set()
         self.ticks = 0
+        self._expected: int | None = None
+        #: members the last ``save`` wrote from their streams compressed during the run
+        self.saved_ahead = 0
         self._finalizer = None
 
     # -- recording --------------------------------------------------------------------------
@@ -123,6 +214,17 @@ class TruthRecorder:
         Takes effect if nothing has been spooled yet."""
         if self._dir is None:
             self._spool_parent = Path(target).resolve().parent
+
+    def expect(self, ticks: int) -> None:
+        """The run will record ``ticks`` ticks (a lockstep run's count, known ahead): each array
+        is then compressed as its rows come, and ``save`` only writes the file (if the count
+        was right; else it compresses as it would have). Takes effect before the first spool."""
+        if not self._columns and ticks > 0:
+            self._expected = int(ticks)
+
+    def add_view(self, view, drone_mode: int, armed: bool) -> None:
+        """The truth of the step ``view`` (a ``StepView``) shows: its full WorldState."""
+        self.add(view.full(), drone_mode, armed)
 
     def add(self, state, drone_mode: int, armed: bool) -> None:
         self._pending.append((state, drone_mode, bool(armed)))
@@ -198,7 +300,10 @@ class TruthRecorder:
         col = self._columns.get(name)
         if col is None:
             col = self._columns[name] = _Column(
-                self._spool() / f"{len(self._columns):03d}.bin", block.dtype, block.shape[1:]
+                self._spool() / f"{len(self._columns):03d}.bin",
+                block.dtype,
+                block.shape[1:],
+                self._expected,
             )
         col.append(block, name)
 
@@ -237,6 +342,7 @@ class TruthRecorder:
         """truth.npz at ``path``: the bytes ``np.savez_compressed(path, **self.arrays())`` would
         write, assembled a block of rows at a time, then renamed into place."""
         self.flush()
+        self.saved_ahead = 0
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -264,7 +370,15 @@ class TruthRecorder:
             "fortran_order": False,
             "shape": (col.rows, *col.row_shape),
         }
+        ahead = col.precompressed()
         with zf.open(name + ".npy", "w", force_zip64=True) as fid:
+            if ahead is not None and hasattr(fid, "_compressor"):
+                # the member's stream compressed during the run: zipfile still reads every byte
+                # (its CRC, its size) and writes its headers, only the compressing is done
+                fid._compressor = ahead
+                self.saved_ahead += 1
+            elif ahead is not None:
+                ahead.flush()  # a zipfile without that hook: compressed as always
             np.lib.format.write_array_header_1_0(fid, header)
             for start in range(0, col.rows, SAVE_BLOCK_ROWS):
                 n = min(SAVE_BLOCK_ROWS, col.rows - start)

@@ -1,7 +1,7 @@
 """Closed-loop speed and CPU cost: the paper's fuzzy scenario in lockstep, both transports, beside
 the bare world.
 
-Measured in this one run, interleaved (udp, memory, memory with logs inline, udp pipelined, bare;
+Measured in this one run, interleaved (udp, memory, memory with writers inline, udp pipelined, bare;
 ``--repeat`` times), on the same scenario's world:
 
 - closed loop over UDP: `tetherkite sim --lockstep` and `tetherkite mission --lockstep` as two
@@ -13,10 +13,11 @@ Measured in this one run, interleaved (udp, memory, memory with logs inline, udp
 - closed loop in memory (the default of `tetherkite run`, `check` and sweeps): one process
   running both over the in-memory transport (tetherkite.app.inprocess), timed from the moment its
   modules are imported until the run has written its files; its client hands the formatting of
-  log.csv and explain.jsonl to a forked log writer process (tetherkite.mission.log_writer), whose
-  CPU is counted with the run's;
-- the same with the logs formatted inline, in the run's one process (``TETHERKITE_WRITERS=
-  inline``, as in a sweep's Dask workers): the log writer's gain, side by side;
+  log.csv and explain.jsonl to a forked log writer process (tetherkite.mission.log_writer) and
+  its simulator the recording of the truth to a forked truth writer
+  (tetherkite.autopilot.truth_writer), whose CPU is counted with the run's;
+- the same with both writers inline, in the run's one process (``TETHERKITE_WRITERS=inline``, as
+  in a sweep's Dask workers): the writer processes' gain, side by side;
 - bare physics: the same `tetherkite.sim.world.World` stepped for the same sim time with constant
   rotor speeds and no controllers, no MAVLink, no processes.
 
@@ -36,8 +37,8 @@ checkout as it is.
 Prints a table (best and range of N), then as its last line, for the default (memory) path,
 `{"closed_loop_rtf": ..., "bare_physics_rtf": ..., "overhead_ratio": ..., "sim_s_per_cpu_s": ...,
 "segments": ..., "pipelined_udp_rtf": ..., "pipelined_udp_sim_s_per_cpu_s": ...,
-"logs_inline_rtf": ..., "logs_inline_sim_s_per_cpu_s": ...}` (best of N; the first five for the
-memory path).
+"writers_inline_rtf": ..., "writers_inline_sim_s_per_cpu_s": ...}` (best of N; the first five
+for the memory path).
 """
 
 from __future__ import annotations
@@ -122,13 +123,13 @@ def pipelined_copy(scenario: Path, folder: Path) -> Path:
     return copy
 
 
-def memory_seconds(scenario: Path, folder: Path, logs_inline: bool = False) -> tuple[float, float]:
-    """(wall s from the process's imports done to its end, CPU s of the process and of its log
-    writer); ``logs_inline``: the client formats its logs itself (TETHERKITE_WRITERS=inline)."""
+def memory_seconds(scenario: Path, folder: Path, inline: bool = False) -> tuple[float, float]:
+    """(wall s from the process's imports done to its end, CPU s of the process and of its writer
+    processes); ``inline``: no writer processes (TETHERKITE_WRITERS=inline)."""
     cpu0 = _children_cpu()
     env = dict(os.environ)
     env.pop(WRITERS_ENV, None)
-    if logs_inline:
+    if inline:
         env[WRITERS_ENV] = "inline"
     run_dir = folder / "run"
     run_dir.mkdir()
@@ -203,7 +204,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             runs["memory"].append(memory_seconds(scenario, Path(tmp)))
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
-            runs["inline"].append(memory_seconds(scenario, Path(tmp), logs_inline=True))
+            runs["inline"].append(memory_seconds(scenario, Path(tmp), inline=True))
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             copy = pipelined_copy(scenario, Path(tmp))
             runs["pipelined"].append(udp_seconds(copy, Path(tmp)))
@@ -217,7 +218,7 @@ def main() -> int:
     cases = (
         ("udp", "closed loop, udp (2 proc)"),
         ("memory", "closed loop, memory"),
-        ("inline", "  the same, logs inline"),
+        ("inline", "  the same, writers inline"),
         ("pipelined", "udp pipelined (latency 1)"),
     )
     for name, label in cases:
@@ -241,8 +242,8 @@ def main() -> int:
                 "segments": scen.world.tether.segments,
                 "pipelined_udp_rtf": round(fig["pipelined"][0], 2),
                 "pipelined_udp_sim_s_per_cpu_s": round(fig["pipelined"][1], 2),
-                "logs_inline_rtf": round(fig["inline"][0], 2),
-                "logs_inline_sim_s_per_cpu_s": round(fig["inline"][1], 2),
+                "writers_inline_rtf": round(fig["inline"][0], 2),
+                "writers_inline_sim_s_per_cpu_s": round(fig["inline"][1], 2),
             }
         )
     )

@@ -66,7 +66,8 @@ class WriterProcess:
         at_end: Callable[[], None] | None = None,
     ):
         self._seq = 0
-        self._acks = b""
+        self._acks = b""  # bytes read from the child, not yet a whole acknowledgement
+        self._got: list[tuple[int, int]] = []  # acknowledgements read, not yet returned
         self.closed = False
         data_r, data_w = os.pipe()
         ack_r, ack_w = os.pipe()
@@ -119,11 +120,26 @@ class WriterProcess:
             if not chunk:
                 open_ = False
                 break
-            self._acks += chunk
-        n = len(self._acks) // _ACK.size * _ACK.size
-        got = list(_ACK.iter_unpack(self._acks[:n]))
-        self._acks = self._acks[n:]
+            self._take(chunk)
+        got, self._got = self._got, []
         return got, open_
+
+    def wait_for(self, seq: int) -> int | None:
+        """Wait until message ``seq`` is acknowledged: the value ``serve`` returned; None if
+        the child ended first. The acknowledgements read on the way stay for :meth:`acks`."""
+        os.set_blocking(self._ack_fd, True)
+        while not any(s == seq for s, _ in self._got):
+            chunk = os.read(self._ack_fd, 1 << 16)
+            if not chunk:
+                return None
+            self._take(chunk)
+        return next(value for s, value in self._got if s == seq)
+
+    def _take(self, chunk: bytes) -> None:
+        self._acks += chunk
+        n = len(self._acks) // _ACK.size * _ACK.size
+        self._got += _ACK.iter_unpack(self._acks[:n])
+        self._acks = self._acks[n:]
 
     def finish(self, kill: bool = False) -> tuple[list[tuple[int, int]], str]:
         """Close the pipe and wait for the child (``kill``: one that does not exit within

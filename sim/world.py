@@ -456,6 +456,26 @@ class World:
         """A snapshot after the last step (cached until the next one)."""
         return self.view().full()
 
+    def portable(self, view: StepView) -> tuple:
+        """``view`` as plain data that pickles (no live object: the tether's part is what its
+        step left), for :meth:`view_of` in this world or in a copy of it (a forked process),
+        where it builds the same WorldState."""
+        (rotors, f_element, _, walk, wind_force, joints, parted, _), _ = view._parts
+        return (
+            view.t, view.vehicles, view.loadcell, view.winch, view.drone_contact_ground,
+            (rotors, f_element, walk, wind_force, joints, parted),
+        )  # fmt: skip
+
+    def view_of(self, portable: tuple) -> StepView:
+        """The StepView of :meth:`portable`'s data (its ``full()`` the WorldState it had)."""
+        t, vehicles, loadcell, winch, contact, (rotors, f_element, walk, wind, joints, parted) = (
+            portable
+        )
+        parts = (
+            rotors, f_element, self.tether, walk, wind, joints, parted, self._anchor_local,
+        )  # fmt: skip
+        return StepView(t, vehicles, loadcell, winch, contact, parts, _world_state)
+
     def hover_speed(self) -> float:
         """Rotor speed [rad/s] whose four thrusts carry the drone's weight alone."""
         return math.sqrt(self.drone_mass * self.params.gravity / (4.0 * self.k_f))

@@ -31,6 +31,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import gc
+import math
 import time
 import traceback
 from collections.abc import Callable
@@ -127,6 +128,11 @@ def run_in_process(
                 client = None
 
         end = float(scenario.duration)
+        if sim.truth is not None:
+            # the ticks this loop records, to the first at or past the end: the truth writer
+            # then compresses truth.npz as they come (a count that comes out wrong only costs
+            # the compressing at the end, as without it)
+            sim.truth.expect(math.ceil((end - 1e-9) * scenario.rates.control_hz) + 1)
         wall0 = last = time.monotonic()
         try:
             try:
