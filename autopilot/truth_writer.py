@@ -45,6 +45,7 @@ class TruthProcess:
         self.ticks = 0
         self.saved_ahead = 0  # members of the last truth.npz compressed during the run
         self._closed = False
+        self._lost: str | None = None  # why the child is gone, once it is
         recorder = TruthRecorder(chunk_ticks=chunk_ticks)
 
         def serve(message) -> int:
@@ -117,6 +118,8 @@ class TruthProcess:
 
     def _request(self, op: str, arg, wait: bool = False) -> int | None:
         """Hand the child a request; with ``wait``, wait for it to be done: what it returned."""
+        if self._lost is not None:
+            raise TruthError(self._lost)
         if self._closed:
             raise TruthError(f"truth: {op} after close")
         try:
@@ -134,10 +137,11 @@ class TruthProcess:
         self._closed = True
         self._finalizer.detach()
         _, status = self._proc.finish(kill=True)
-        raise TruthError(
+        self._lost = (
             f"truth writer process stopped ({why}; {status}): the run's truth is lost "
             "(the process's stderr says why)"
         )
+        raise TruthError(self._lost)
 
     def close(self) -> None:
         """The child removes its spool and exits (what was not saved is gone, as with

@@ -187,3 +187,22 @@ def test_no_child_where_a_thread_runs(monkeypatch):
     finally:
         stop.set()
         thread.join()
+
+
+def test_a_run_whose_truth_writer_dies_fails_without_a_truth(tmp_path, monkeypatch):
+    import tetherkite.autopilot.truth_writer as truth_writer
+
+    real = truth_writer.TruthProcess.add_view
+
+    def add_view(self, view, drone_mode, armed):
+        if self.ticks == 100:
+            os.kill(self._proc.pid, signal.SIGKILL)
+        real(self, view, drone_mode, armed)
+
+    monkeypatch.setattr(truth_writer.TruthProcess, "add_view", add_view)
+    shutil.copy(scenario_path("smoke"), tmp_path / "scenario.toml")
+    info = run_in_process(load_scenario(tmp_path / "scenario.toml"), tmp_path)
+    assert info["sim_rc"] == 1 and info["mission_rc"] == 0
+    assert "truth writer process stopped" in (tmp_path / "sim.stderr.txt").read_text()
+    assert not (tmp_path / "truth.npz").exists()
+    assert not list(tmp_path.glob(".truth-spool-*"))

@@ -185,9 +185,18 @@ def run_in_process(
                 f"sim: stopped at t={sim.t:.3f} s, lockstep timeouts {sim.lockstep_timeouts}, "
                 f"invalid setpoints {sum(m.invalid_setpoints for m in sim.mavlink)}\n"
             )
-            if sim.truth is not None:
-                sim.truth.save(run_dir / "truth.npz")
-            sim.close()
+            try:
+                if sim.truth is not None:
+                    sim.truth.save(run_dir / "truth.npz")
+            except Exception:  # noqa: BLE001 - no truth (its writer gone): the sim failed
+                sim_rc = 1
+                sim_log.write(traceback.format_exc())
+            finally:
+                try:
+                    sim.close()
+                except Exception:  # noqa: BLE001 - as a process's exit code says it
+                    sim_rc = 1
+                    sim_log.write(traceback.format_exc())
     _skip_collection_at_exit()
     return {
         "sim_rc": sim_rc,
