@@ -9,7 +9,7 @@ explanations are built then too, from the numbers the controller kept
 (``tetherkite.mission.explain.TickExplanation``), in the same bytes as ``json`` writes the dicts.
 
 Where it may (``tetherkite.common.writer_process.can_fork``: a one-thread POSIX process, as
-``tetherkite run``, ``mission`` and ``check`` are) the formatting is not done in the client at
+``tetherkite run`` and ``mission`` are) the formatting is not done in the client at
 all: each batch of kept values, at most ``BATCH_ROWS`` rows, is handed to a forked log writer
 process that formats and writes it on the other core (the same bytes; the same guarantees, see
 that module), while the client flies on.

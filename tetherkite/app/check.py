@@ -43,8 +43,8 @@ def _one(scenario_ref: str, run_dir: str) -> dict[str, Any]:
     return summary
 
 
-def _logs_inline() -> None:
-    """A worker's runs format their logs in their own process."""
+def _writers_inline() -> None:
+    """A worker's runs write their logs and truth in their own process."""
     from tetherkite.common.writer_process import ENV
 
     os.environ[ENV] = "inline"
@@ -70,11 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     jobs = max(1, args.jobs or os.cpu_count() or 1)
     results: dict[str, dict[str, Any]] = {}
     workers = min(jobs, len(loaded))
-    # runs on every core: each formats its own logs (a log writer process per run would only
-    # add its CPU, with no core left idle for it; tetherkite.mission.log_writer)
+    # runs on every core: each writes its own logs and truth (writer processes per run would
+    # only add their CPU, with no core left idle for them; tetherkite.common.writer_process)
     fills_cores = workers >= (os.cpu_count() or 1)
     with ProcessPoolExecutor(
-        max_workers=workers, initializer=_logs_inline if fills_cores else None
+        max_workers=workers, initializer=_writers_inline if fills_cores else None
     ) as pool:
         futures = {}
         for k, (_ref, s) in enumerate(loaded):

@@ -167,7 +167,7 @@ class _Bar:
             TextColumn("rtf {task.fields[rtf]}"),
             TimeElapsedColumn(),
             # redrawn at each update (twice a wall second): no refresh thread, so that the run
-            # stays one thread and may fork its log writer (tetherkite.mission.log_writer)
+            # stays one thread and may fork its writer processes (tetherkite.common.writer_process)
             auto_refresh=False,
         )
         self.task = self.progress.add_task("sim", total=duration, rtf="-")
