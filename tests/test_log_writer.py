@@ -243,7 +243,9 @@ def test_the_writer_holds_none_of_the_clients_sockets(tmp_path):
 
 
 def test_forked_only_where_it_is_safe(tmp_path, monkeypatch):
-    assert writer_process.can_fork()  # pytest runs the tests in one thread
+    with monkeypatch.context() as m:  # whatever threads earlier tests left running
+        m.setattr(threading, "active_count", lambda: 1)
+        assert writer_process.can_fork()
     stop = threading.Event()
     thread = threading.Thread(target=stop.wait)
     thread.start()

@@ -33,6 +33,26 @@ def _files(folder):
     }
 
 
+def _writers(monkeypatch, on: bool) -> dict[str, int]:
+    """Writer processes forked (``on``) or not, whatever threads earlier tests left in this
+    process (can_fork would refuse then); the counts of each kind started."""
+    from tetherkite.autopilot import simulator
+    from tetherkite.mission import log_writer, runlog
+
+    started = {"truth": 0, "log": 0}
+    monkeypatch.setattr(simulator, "can_fork", lambda: on)
+    monkeypatch.setattr(runlog, "can_fork", lambda: on)
+    for kind, cls in (("truth", TruthProcess), ("log", log_writer.LogWriterProcess)):
+        real = cls.__init__
+
+        def init(self, *args, _real=real, _kind=kind, **kwargs):
+            started[_kind] += 1
+            _real(self, *args, **kwargs)
+
+        monkeypatch.setattr(cls, "__init__", init)
+    return started
+
+
 @pytest.mark.parametrize("name", ["smoke", "winch-reel"])
 def test_a_run_with_writer_processes_is_the_run_without(tmp_path, monkeypatch, name):
     scenario = load_scenario(scenario_path(name))  # winch-reel: the winch's state at every tick
@@ -41,11 +61,10 @@ def test_a_run_with_writer_processes_is_the_run_without(tmp_path, monkeypatch, n
         folder = tmp_path / mode
         folder.mkdir()
         shutil.copy(scenario.file, folder / "scenario.toml")
-        if mode == "inline":
-            monkeypatch.setenv(writer_process.ENV, "inline")
-        else:
-            monkeypatch.delenv(writer_process.ENV, raising=False)
-        info = run_in_process(load_scenario(folder / "scenario.toml"), folder)
+        with monkeypatch.context() as m:
+            started = _writers(m, on=mode == "process")
+            info = run_in_process(load_scenario(folder / "scenario.toml"), folder)
+        assert started == ({"truth": 1, "log": 1} if mode == "process" else {"truth": 0, "log": 0})
         assert info["sim_rc"] == 0 and info["mission_rc"] == 0
         runs[mode] = _files(folder)
         assert not list(folder.glob(".truth-spool-*"))
@@ -177,16 +196,10 @@ def test_a_killed_simulator_leaves_neither_truth_nor_spool(tmp_path):
 def test_no_child_where_a_thread_runs(monkeypatch):
     import threading
 
-    from tetherkite.autopilot import simulator
-
-    stop = threading.Event()
-    thread = threading.Thread(target=stop.wait)
-    thread.start()
-    try:
-        assert not simulator.can_fork()
-    finally:
-        stop.set()
-        thread.join()
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    assert writer_process.can_fork()
+    monkeypatch.setattr(threading, "active_count", lambda: 2)
+    assert not writer_process.can_fork()
 
 
 def test_a_run_whose_truth_writer_dies_fails_without_a_truth(tmp_path, monkeypatch):
@@ -200,8 +213,10 @@ def test_a_run_whose_truth_writer_dies_fails_without_a_truth(tmp_path, monkeypat
         real(self, view, drone_mode, armed)
 
     monkeypatch.setattr(truth_writer.TruthProcess, "add_view", add_view)
+    started = _writers(monkeypatch, on=True)
     shutil.copy(scenario_path("smoke"), tmp_path / "scenario.toml")
     info = run_in_process(load_scenario(tmp_path / "scenario.toml"), tmp_path)
+    assert started["truth"] == 1
     assert info["sim_rc"] == 1 and info["mission_rc"] == 0
     assert "truth writer process stopped" in (tmp_path / "sim.stderr.txt").read_text()
     assert not (tmp_path / "truth.npz").exists()
