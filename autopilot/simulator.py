@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import select
+import sys
 import threading
 import time
 
@@ -134,7 +135,14 @@ class Simulator:
         # the truth recorded in a forked child where one may be (tetherkite.autopilot.truth_writer)
         self.truth: TruthProcess | TruthRecorder | None = None
         if record_truth:
-            self.truth = TruthProcess(self.world) if can_fork() else TruthRecorder()
+            if can_fork():
+                try:
+                    self.truth = TruthProcess(self.world)
+                except OSError as err:  # no process to be had: recorded here
+                    print(f"sim: no truth writer process ({err}): truth recorded inline",
+                          file=sys.stderr)  # fmt: skip
+            if self.truth is None:
+                self.truth = TruthRecorder()
         self.tick = 0
         self.lockstep_timeouts = 0
         self.steps = 0

@@ -78,7 +78,12 @@ class WriterProcess:
         except (ImportError, AttributeError, OSError):
             pass  # the default buffer (64 KiB) only makes the parent wait for the child sooner
         keep = {data_r, ack_w, *keep}
-        self.pid = os.fork()
+        try:
+            self.pid = os.fork()
+        except OSError:  # no process to be had (a limit): the caller writes inline instead
+            for fd in (data_r, data_w, ack_r, ack_w):
+                os.close(fd)
+            raise
         if self.pid == 0:  # the child: never returns
             _child_main(data_r, ack_w, keep, serve, at_end)
         os.close(data_r)
@@ -98,10 +103,10 @@ class WriterProcess:
         """Hand ``message`` to the child; its number (None if it is not to be acknowledged).
         A message that does not pickle raises before anything is written; OSError
         (BrokenPipeError): the child is gone."""
-        seq = None
-        if acknowledged:
-            seq = self._seq = self._seq + 1
+        seq = self._seq + 1 if acknowledged else None
         data = pickle.dumps((seq, message), _PROTOCOL)
+        if acknowledged:
+            self._seq = seq  # numbered once it pickled: the numbers sent have no gaps
         view = memoryview(data)
         while view:
             view = view[self._pipe.write(view) :]

@@ -22,6 +22,7 @@ import io
 import json
 import math
 import os
+import sys
 import time
 from collections.abc import Mapping
 
@@ -348,11 +349,19 @@ class RunLog:
         if writer == "process" or (writer == "auto" and can_fork()):
             try:
                 self.writer = LogWriterProcess({"csv": self.csv, "jsonl": self.explain})
+            except OSError as err:
+                if writer == "process":
+                    self.close()
+                    raise
+                print(
+                    f"mission: no log writer process ({err}): logs written inline", file=sys.stderr
+                )
             except BaseException:
                 self.close()
                 raise
-            for log in (self.csv, self.explain):
-                log.hand_to(self.writer, BATCH_ROWS)
+            if self.writer is not None:
+                for log in (self.csv, self.explain):
+                    log.hand_to(self.writer, BATCH_ROWS)
 
     def write(self, t: float, drone, rover, out) -> None:
         """One tick: ``drone``/``rover`` are the vehicles' states (tetherkite.mission.telemetry),

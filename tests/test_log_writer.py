@@ -262,3 +262,22 @@ def test_forked_only_where_it_is_safe(tmp_path, monkeypatch):
     monkeypatch.delenv(writer_process.ENV)
     with pytest.raises(ValueError, match="writer: expected one of auto, process, inline"):
         runlog.RunLog(tmp_path, writer="thread")
+
+
+def test_no_process_to_be_had_means_inline(tmp_path, monkeypatch, capfd):
+    # a process limit (fork's EAGAIN): the run log is written inline, no descriptor leaks
+    def no_fork():
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    before = len(os.listdir("/proc/self/fd"))
+    monkeypatch.setattr(os, "fork", no_fork)
+    monkeypatch.setattr(runlog, "can_fork", lambda: True)
+    log = _write(tmp_path, _ticks(60), "auto")
+    assert log.writer is None
+    log.close()
+    assert len(os.listdir("/proc/self/fd")) == before
+    assert "no log writer process" in capfd.readouterr().err
+    assert len((tmp_path / "log.csv").read_text().splitlines()) == 61
+    (tmp_path / "asked").mkdir()
+    with pytest.raises(OSError):  # asked for by name: no silent fallback
+        runlog.RunLog(tmp_path / "asked", writer="process")

@@ -221,3 +221,35 @@ def test_a_run_whose_truth_writer_dies_fails_without_a_truth(tmp_path, monkeypat
     assert "truth writer process stopped" in (tmp_path / "sim.stderr.txt").read_text()
     assert not (tmp_path / "truth.npz").exists()
     assert not list(tmp_path.glob(".truth-spool-*"))
+
+
+def test_the_simulator_records_inline_when_no_process_is_to_be_had(monkeypatch, capfd):
+    from tetherkite.app.run import free_udp_ports
+    from tetherkite.autopilot import simulator
+    from tetherkite.sim.params import WorldParams
+
+    def simulator_now():
+        a, b, c, d = free_udp_ports(4)
+        return simulator.Simulator(
+            WorldParams(), lockstep=True, drone_ports=(a, b), rover_ports=(c, d)
+        )
+
+    monkeypatch.setattr(simulator, "can_fork", lambda: True)
+    sim = simulator_now()
+    try:
+        assert type(sim.truth) is TruthProcess
+    finally:
+        sim.close()
+
+    def no_fork():
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    before = len(os.listdir("/proc/self/fd"))
+    monkeypatch.setattr(os, "fork", no_fork)
+    sim = simulator_now()
+    try:
+        assert type(sim.truth) is TruthRecorder  # a process limit: recorded here, as it can be
+    finally:
+        sim.close()
+    assert len(os.listdir("/proc/self/fd")) == before
+    assert "no truth writer process" in capfd.readouterr().err
