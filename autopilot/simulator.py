@@ -9,9 +9,10 @@ steps physics until t >= t_k, sends every telemetry message due (and the load-ce
 their own times), and last, from each vehicle, SYSTEM_TIME with time_boot_ms = round(1000 t_k):
 the tick marker. It steps on once both vehicles' tick-k setpoints (time_boot_ms = tick time)
 have arrived, or after ``lockstep_timeout`` wall seconds (counted). A vehicle whose setpoint
-timed out is not waited for again until it sends a setpoint, so a client that died costs one
-timeout, not one per tick. Before any client has answered, the sim holds tick 0 and re-sends its
-telemetry every 0.2 s of wall time. Commander timers run on sim time, so the same seed gives the
+timed out is not waited for again until it sends a setpoint (any, even one for an earlier tick: a
+restarted client, or one catching up), so a client that died costs one timeout, not one per
+tick. Before any client has answered, the sim holds tick 0 and re-sends its telemetry every
+0.2 s of wall time. Commander timers run on sim time, so the same seed gives the
 same run however fast the machine.
 
 Pipelined lockstep (``client_latency_ticks = 1``, the scenario's ``[rates]``): the client's
@@ -148,7 +149,9 @@ class Simulator:
         self.steps = 0
         self.trace: list[tuple[int, float]] | None = [] if trace_setpoints else None
         self._traced_sp = None
-        self._absent: set[int] = set()
+        # vehicles not waited for (0 drone, 1 rover) -> their last setpoint's time_boot_ms when
+        # they timed out: any other setpoint since means they are back
+        self._absent: dict[int, int | None] = {}
         self._answered = False
         state = self.world.view()
         for v in self.vehicles:
@@ -320,19 +323,27 @@ class Simulator:
         return self._send_tick()
 
     def waiting_for(self, tick_ms: int) -> set[int]:
-        """The present vehicles (0 drone, 1 rover) still waiting for their tick setpoint; the
-        vehicles that have it count as present again."""
-        got = {i for i, m in enumerate(self.mavlink) if m.last_setpoint_ms == tick_ms}
-        for i in got:
-            self._absent.discard(i)
-            self._answered = True
-        return {0, 1} - got - self._absent
+        """The present vehicles (0 drone, 1 rover) still waiting for their tick setpoint. An
+        absent one that has sent any setpoint since it timed out is present again: a restarted
+        client, or one catching up (its setpoint for an earlier tick), is then waited for from
+        this tick on, which brings it back into step; waiting only for this tick's setpoint
+        would leave a client one tick behind a sim that no longer waits, for good."""
+        got = set()
+        for i, m in enumerate(self.mavlink):
+            sp = m.last_setpoint_ms
+            if sp == tick_ms:
+                got.add(i)
+                self._answered = True
+            if i in self._absent and sp != self._absent[i]:
+                del self._absent[i]
+        return {0, 1} - got - self._absent.keys()
 
     def time_out(self, tick_ms: int, waiting: set[int]) -> None:
         """The vehicles in ``waiting`` got no tick setpoint: counted, reported, and not waited
         for again until they send one."""
         self.lockstep_timeouts += 1
-        self._absent |= waiting
+        for i in waiting:
+            self._absent[i] = self.mavlink[i].last_setpoint_ms
         for i in waiting:
             self.mavlink[i].statustext(f"Lockstep: tick {tick_ms} ms timed out", 4)
 

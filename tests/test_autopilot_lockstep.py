@@ -122,3 +122,32 @@ def test_same_seed_same_telemetry_and_tick_protocol():
     assert (4 << 16 | 3 << 24) in modes and 6 << 16 in modes  # LOITER, then OFFBOARD
     # the rover drove toward its goal (north 1, east -1 in NED = W (-1, 1))
     assert truth_a["rover_pos"][-1][0] < truth_a["rover_pos"][0][0]
+
+
+def test_a_timed_out_client_is_waited_for_again_once_it_sends_any_setpoint():
+    """A restarted client, or one a tick behind a sim that stopped waiting for it, answers an
+    earlier tick than the sim's: it is present again and waited for from that tick on, which
+    brings it back into step (waiting only for a setpoint of the sim's own tick would leave it
+    one tick behind for good)."""
+    from tetherkite.app.run import free_udp_ports
+    from tetherkite.sim.params import WorldParams
+
+    a, b, c, d = free_udp_ports(4)
+    sim = Simulator(
+        WorldParams(), control_hz=50, lockstep=True, drone_ports=(a, b), rover_ports=(c, d),
+        record_truth=False,
+    )  # fmt: skip
+    drone, rover = sim.mavlink
+    try:
+        drone.last_setpoint_ms = rover.last_setpoint_ms = 20
+        assert sim.waiting_for(40) == {0, 1}
+        sim.time_out(40, {0, 1})  # both clients gone: not waited for
+        assert sim.waiting_for(60) == set()
+        drone.last_setpoint_ms = 40  # the drone's client is back, a tick behind
+        assert sim.waiting_for(80) == {0}  # waited for at this tick; the rover's still gone
+        drone.last_setpoint_ms = 80
+        assert sim.waiting_for(80) == set()
+        rover.last_setpoint_ms = 80  # the rover's client back, in step at once
+        assert sim.waiting_for(80) == set() and sim.waiting_for(100) == {0, 1}
+    finally:
+        sim.close()
