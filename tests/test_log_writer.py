@@ -10,8 +10,6 @@ import math
 import os
 import signal
 import socket
-import subprocess
-import sys
 import textwrap
 import threading
 import time
@@ -20,6 +18,7 @@ from collections.abc import Mapping
 import numpy as np
 import pytest
 
+from tests._process_helpers import killed_leaving_a_child
 from tetherkite.common import writer_process
 from tetherkite.mission import runlog
 from tetherkite.mission.control_config import ControllerConfig
@@ -196,20 +195,7 @@ def test_a_killed_client_leaves_what_it_handed_over_on_disk(tmp_path):
         os.kill(os.getpid(), signal.SIGKILL)
         """
     )
-    proc = subprocess.run(
-        [sys.executable, "-c", script, str(tmp_path)], capture_output=True, text=True, timeout=60
-    )
-    assert proc.returncode == -signal.SIGKILL, proc.stderr
-    child = int(proc.stdout.split()[0])
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline:  # the orphan drains the pipe, then exits
-        try:
-            os.kill(child, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.02)
-    else:
-        pytest.fail("the log writer outlived its client by 20 s")
+    killed_leaving_a_child(script, tmp_path, timeout=60)
     rows = (tmp_path / "log.csv").read_text().splitlines()
     lines = (tmp_path / "explain.jsonl").read_text().splitlines()
     assert len(rows) == 1 + 3 * runlog.BATCH_ROWS  # the 3 batches handed over, not the 7 kept

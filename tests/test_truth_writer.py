@@ -10,14 +10,13 @@ import hashlib
 import os
 import shutil
 import signal
-import subprocess
-import sys
 import textwrap
 import time
 
 import numpy as np
 import pytest
 
+from tests._process_helpers import killed_leaving_a_child
 from tetherkite.app.inprocess import run_in_process
 from tetherkite.app.scenario import load_scenario, scenario_path
 from tetherkite.autopilot.truth import TruthError, TruthRecorder
@@ -176,20 +175,7 @@ def test_a_killed_simulator_leaves_neither_truth_nor_spool(tmp_path):
         os.kill(os.getpid(), signal.SIGKILL)
         """
     )
-    proc = subprocess.run(
-        [sys.executable, "-c", script, str(tmp_path)], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == -signal.SIGKILL, proc.stderr
-    child = int(proc.stdout.split()[0])
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline:
-        try:
-            os.kill(child, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.02)
-    else:
-        pytest.fail("the truth writer outlived its simulator by 20 s")
+    killed_leaving_a_child(script, tmp_path, timeout=120)
     assert not list(tmp_path.iterdir())  # no truth.npz, no spool folder
 
 
