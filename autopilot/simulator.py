@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 import select
-import sys
 import threading
 import time
 
@@ -40,7 +39,7 @@ from tetherkite.autopilot.rover import RoverControl, RoverPhysics
 from tetherkite.autopilot.truth import TruthRecorder
 from tetherkite.autopilot.truth_writer import TruthProcess
 from tetherkite.common.geodesy import GeodeticOrigin
-from tetherkite.common.writer_process import can_fork
+from tetherkite.common.writer_process import can_fork, started
 
 TICK0_RESEND_S = 0.2
 # Real time: less far behind the wall clock [s] the steps due are caught up, farther the schedule
@@ -137,11 +136,10 @@ class Simulator:
         self.truth: TruthProcess | TruthRecorder | None = None
         if record_truth:
             if can_fork():
-                try:
-                    self.truth = TruthProcess(self.world)
-                except OSError as err:  # no process to be had: recorded here
-                    print(f"sim: no truth writer process ({err}): truth recorded inline",
-                          file=sys.stderr)  # fmt: skip
+                self.truth = started(
+                    lambda: TruthProcess(self.world),
+                    "sim: no truth writer process ({}): truth recorded inline",
+                )
             if self.truth is None:
                 self.truth = TruthRecorder()
         self.tick = 0

@@ -365,11 +365,6 @@ class TruthRecorder:
     def _write_member(self, zf: zipfile.ZipFile, name: str) -> None:
         col = self._columns[name]
         col.file.flush()
-        header = {
-            "descr": np.lib.format.dtype_to_descr(col.dtype),
-            "fortran_order": False,
-            "shape": (col.rows, *col.row_shape),
-        }
         ahead = col.precompressed()
         with zf.open(name + ".npy", "w", force_zip64=True) as fid:
             if ahead is not None and hasattr(fid, "_compressor"):
@@ -379,7 +374,7 @@ class TruthRecorder:
                 self.saved_ahead += 1
             elif ahead is not None:
                 ahead.flush()  # a zipfile without that hook: compressed as always
-            np.lib.format.write_array_header_1_0(fid, header)
+            fid.write(_npy_header(col.dtype, (col.rows, *col.row_shape)))
             for start in range(0, col.rows, SAVE_BLOCK_ROWS):
                 n = min(SAVE_BLOCK_ROWS, col.rows - start)
                 fid.write(col.read(start, n).tobytes())

@@ -29,6 +29,7 @@ import os
 import pickle
 import signal
 import struct
+import sys
 import threading
 import time
 import traceback
@@ -51,6 +52,16 @@ def can_fork() -> bool:
     if os.environ.get(ENV, "").strip().lower() == "inline":
         return False
     return hasattr(os, "fork") and threading.active_count() == 1
+
+
+def started(make: Callable[[], Any], refused: str) -> Any | None:
+    """``make()``, which forks a writer process; None where the fork fails (a process limit:
+    the caller then writes inline), said on stderr by ``refused`` formatted with the error."""
+    try:
+        return make()
+    except OSError as err:
+        print(refused.format(err), file=sys.stderr)
+        return None
 
 
 class WriterProcess:

@@ -22,14 +22,13 @@ import io
 import json
 import math
 import os
-import sys
 import time
 from collections.abc import Mapping
 
 import numpy as np
 
 from tetherkite.common.frames import swap_enu_ned
-from tetherkite.common.writer_process import can_fork
+from tetherkite.common.writer_process import can_fork, started
 from tetherkite.mission.explain import TickExplanation
 from tetherkite.mission.log_writer import LogWriterProcess
 
@@ -346,22 +345,21 @@ class RunLog:
         self.csv = CsvLog(os.path.join(log_dir, "log.csv"), flush_every)
         self.explain = JsonlLog(os.path.join(log_dir, "explain.jsonl"), flush_every)
         self.writer: LogWriterProcess | None = None
-        if writer == "process" or (writer == "auto" and can_fork()):
-            try:
-                self.writer = LogWriterProcess({"csv": self.csv, "jsonl": self.explain})
-            except OSError as err:
-                if writer == "process":
-                    self.close()
-                    raise
-                print(
-                    f"mission: no log writer process ({err}): logs written inline", file=sys.stderr
+        logs = {"csv": self.csv, "jsonl": self.explain}
+        try:
+            if writer == "process":  # asked for by name: no fallback
+                self.writer = LogWriterProcess(logs)
+            elif writer == "auto" and can_fork():
+                self.writer = started(
+                    lambda: LogWriterProcess(logs),
+                    "mission: no log writer process ({}): logs written inline",
                 )
-            except BaseException:
-                self.close()
-                raise
-            if self.writer is not None:
-                for log in (self.csv, self.explain):
-                    log.hand_to(self.writer, BATCH_ROWS)
+        except BaseException:
+            self.close()
+            raise
+        if self.writer is not None:
+            for log in logs.values():
+                log.hand_to(self.writer, BATCH_ROWS)
 
     def write(self, t: float, drone, rover, out) -> None:
         """One tick: ``drone``/``rover`` are the vehicles' states (tetherkite.mission.telemetry),
