@@ -27,6 +27,7 @@ motor targets only when they change; the ground contact queries run only when so
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Mapping
@@ -234,6 +235,8 @@ class World:
         self.wind_force = (0.0, 0.0, 0.0)
         self._sample: LoadCellSample | None = None
         self._view: StepView | None = None
+        # builds a view's WorldState (not a bound method: no cycle through the world)
+        self._build_state = functools.partial(_world_state, self.tether, self._anchor_local)
         self._vehicles: tuple | None = None
 
     # -- commands -------------------------------------------------------------------------
@@ -440,15 +443,14 @@ class World:
                 _contacts(self.drone_id, self.ground_id, -2, -2, self.cid)  # -2: any link
             )
         tether = self.tether
-        # everything the snapshot is built from, as it is now (the tuples and lists are replaced,
-        # not changed, by the next step)
+        # everything the snapshot is built from that the step left (plain data: the tuples and
+        # lists are replaced, not changed, by the next step), as it is now
         parts = (
-            self._w, tether.f_element, tether, tether._walk, self.wind_force, tether.joints,
-            tether.parted, self._anchor_local,
+            self._w, tether.f_element, tether._walk, self.wind_force, tether.joints, tether.parted,
         )  # fmt: skip
         winch = None if self.winch is None else self.winch.state()
         view = self._view = StepView(
-            self.t, vehicles, self._sample, winch, contact, parts, _world_state
+            self.t, vehicles, self._sample, winch, contact, parts, self._build_state
         )
         return view
 
@@ -460,21 +462,14 @@ class World:
         """``view`` as plain data that pickles (no live object: the tether's part is what its
         step left), for :meth:`view_of` in this world or in a copy of it (a forked process),
         where it builds the same WorldState."""
-        (rotors, f_element, _, walk, wind_force, joints, parted, _), _ = view._parts
+        parts, _ = view._parts
         return (
-            view.t, view.vehicles, view.loadcell, view.winch, view.drone_contact_ground,
-            (rotors, f_element, walk, wind_force, joints, parted),
+            view.t, view.vehicles, view.loadcell, view.winch, view.drone_contact_ground, parts,
         )  # fmt: skip
 
     def view_of(self, portable: tuple) -> StepView:
         """The StepView of :meth:`portable`'s data (its ``full()`` the WorldState it had)."""
-        t, vehicles, loadcell, winch, contact, (rotors, f_element, walk, wind, joints, parted) = (
-            portable
-        )
-        parts = (
-            rotors, f_element, self.tether, walk, wind, joints, parted, self._anchor_local,
-        )  # fmt: skip
-        return StepView(t, vehicles, loadcell, winch, contact, parts, _world_state)
+        return StepView(*portable, self._build_state)
 
     def hover_speed(self) -> float:
         """Rotor speed [rad/s] whose four thrusts carry the drone's weight alone."""
@@ -498,9 +493,10 @@ class World:
             pass
 
 
-def _world_state(view: StepView, parts: tuple) -> WorldState:
-    """The WorldState of the step ``view`` was taken at, from its ``parts``."""
-    rotors, f_element, tether, walk, wind_force, joints, parted, anchor_local = parts
+def _world_state(tether: Tether, anchor_local, view: StepView, parts: tuple) -> WorldState:
+    """The WorldState of the step ``view`` was taken at, from its ``parts`` (``World.view``) and
+    the world's ``tether`` (its momentum walk) and rover anchor."""
+    rotors, f_element, walk, wind_force, joints, parted = parts
     rpos, rq, rv, rw, dpos, dq, dv, dw = view.vehicles
     f_drone, seg_tension = tether.walk(walk)
     # the element (rest length 0, or the line paid out beyond the chain): draw it from the
