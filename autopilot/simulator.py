@@ -132,10 +132,13 @@ class Simulator:
         self.drone_mavlink = DroneMavlink(self.drone, drone_ports, **edge)
         self.rover_mavlink = RoverMavlink(self.rover, rover_ports, **edge)
         self.mavlink = (self.drone_mavlink, self.rover_mavlink)
-        # the truth recorded in a forked child where one may be (tetherkite.autopilot.truth_writer)
+        # the truth recorded in a forked child where one may be (tetherkite.autopilot.truth_writer),
+        # in lockstep only: there it takes work off the loop, while a real-time sim is paced by
+        # the wall clock (and one running beside a test's thread lost a COMMAND_ACK now and then
+        # with the child, a cause not yet found: docs/faults.md)
         self.truth: TruthProcess | TruthRecorder | None = None
         if record_truth:
-            if can_fork():
+            if self.lockstep and can_fork():
                 self.truth = started(
                     lambda: TruthProcess(self.world),
                     "sim: no truth writer process ({}): truth recorded inline",

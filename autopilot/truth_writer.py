@@ -3,8 +3,8 @@
 Recording a control tick's truth is ~36 us of a lockstep tick's ~1 ms of CPU
 (bench/tick_parts.py): the full WorldState built for it (the tether's momentum walk, the
 snapshot's arrays), then the recorder's stacking and spooling. A :class:`TruthProcess` is a child
-forked with the simulator (``tetherkite.common.writer_process``: where and how) that holds the
-:class:`tetherkite.autopilot.truth.TruthRecorder` and the world as it was at the fork (its
+forked with a lockstep simulator (``tetherkite.common.writer_process``: where and how) that
+holds the :class:`tetherkite.autopilot.truth.TruthRecorder` and the world as it was at the fork (its
 tether's constants, which the momentum walk needs; the child never calls pybullet). Every
 ``BATCH_TICKS`` ticks the simulator hands it the ticks' steps as plain data
 (``World.portable``: the floats the step left, ~130 a tick, pickled); the child builds each
