@@ -1,11 +1,11 @@
 """Tether convergence in its segment count N: the paper's two §6.1 cases at N = 5, 10, 20, 40.
 
 Each case is flown end to end (simulator and ground client in one process over the in-memory
-MAVLink transport, tetherkite.app.inprocess) from a copy of its packaged scenario with
+MAVLink transport, tetherkite.app.run.inprocess) from a copy of its packaged scenario with
 ``[tether] segments = N``, and judged on the simulator's truth:
 
 - settled tension T and tether angle alpha (means over the criteria's settled window, which
-  starts ``settle_margin`` after the rover stopped: tetherkite.app.criteria.settle_start);
+  starts ``settle_margin`` after the rover stopped: tetherkite.app.run.criteria.settle_start);
 - the drone's settled position (mean over the same window);
 - the worst tension of the transient (the maximum of T before the window).
 
@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tetherkite.app import criteria
-from tetherkite.app.inprocess import run_in_process
+from tetherkite.app.run import criteria
+from tetherkite.app.run.inprocess import run_in_process
 from tetherkite.app.scenario import load_scenario, scenario_path
 
 OUT = Path(__file__).with_name("convergence.json")

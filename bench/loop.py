@@ -11,11 +11,11 @@ Measured in this one run, interleaved (udp, memory, memory with writers inline, 
   ``[rates] client_latency_ticks = 1`` (docs/interfaces.md, "Lockstep protocol"), so the
   simulator steps tick k+1's physics while the client computes tick k;
 - closed loop in memory (the default of `tetherkite run`, `check` and sweeps): one process
-  running both over the in-memory transport (tetherkite.app.inprocess), timed from the moment its
+  running both over the in-memory transport (tetherkite.app.run.inprocess), timed from the moment its
   modules are imported until the run has written its files; its client hands the formatting of
   log.csv and explain.jsonl to a forked log writer process (tetherkite.mission.log_writer) and
   its simulator the recording of the truth to a forked truth writer
-  (tetherkite.autopilot.truth_writer), whose CPU is counted with the run's;
+  (tetherkite.harness.truth_writer), whose CPU is counted with the run's;
 - the same with both writers inline, in the run's one process (``TETHERKITE_WRITERS=inline``, as
   in a sweep's Dask workers): the writer processes' gain, side by side;
 - bare physics: the same `tetherkite.sim.world.World` stepped for the same sim time with constant
@@ -56,7 +56,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tetherkite.app.run import free_udp_ports  # noqa: E402
+from tetherkite.app.run.command import free_udp_ports  # noqa: E402
 from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
 from tetherkite.common.writer_process import ENV as WRITERS_ENV  # noqa: E402
 
@@ -66,8 +66,8 @@ import sys
 from pathlib import Path
 from tetherkite.common.startup import collector_paused
 with collector_paused():  # as `tetherkite run` imports them (tetherkite.common.startup)
-    import tetherkite.autopilot.simulator, tetherkite.mission.offboard  # noqa: F401
-    from tetherkite.app.inprocess import run_in_process
+    import tetherkite.harness.simulator, tetherkite.mission.offboard  # noqa: F401
+    from tetherkite.app.run.inprocess import run_in_process
     from tetherkite.app.scenario import load_scenario
 run_dir = Path(sys.argv[1])
 scenario = load_scenario(run_dir / "scenario.toml")

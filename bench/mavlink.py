@@ -49,7 +49,7 @@ import numpy as np
 
 
 def _rt_client(port_q, result_q, n: int, rate: float):
-    from tetherkite.autopilot.probe import Probe
+    from tests.helpers.probe import Probe
 
     p = Probe()
     port_q.put(p.port)
@@ -69,7 +69,7 @@ def _rt_client(port_q, result_q, n: int, rate: float):
 
 
 def _lockstep_client(port_q, ticks: int):
-    from tetherkite.autopilot.probe import Probe
+    from tests.helpers.probe import Probe
 
     drone, rover = Probe(), Probe()
     port_q.put((drone.port, rover.port))
@@ -92,13 +92,13 @@ def _lockstep_client(port_q, ticks: int):
 
 
 def _sink_ports(n):
-    from tetherkite.autopilot.probe import Probe
+    from tests.helpers.probe import Probe
 
     return [Probe() for _ in range(n)]
 
 
 def realtime_latency(seconds: float) -> dict:
-    from tetherkite.autopilot.simulator import Simulator
+    from tetherkite.harness.simulator import Simulator
     from tetherkite.sim.params import WorldParams
 
     ctx = mp.get_context("spawn")
@@ -139,7 +139,7 @@ def realtime_latency(seconds: float) -> dict:
 
 
 def lockstep_overhead(sim_seconds: float) -> dict:
-    from tetherkite.autopilot.simulator import Simulator
+    from tetherkite.harness.simulator import Simulator
     from tetherkite.sim.params import WorldParams
     from tetherkite.sim.world import World
 
@@ -326,7 +326,7 @@ def codec_cost(n: int = 20000) -> dict:
 
 def closed_loop_cpu(scenario: str = "paper-fuzzy") -> dict:
     """CPU seconds of the lockstep simulator process over a whole scenario flown by the mission."""
-    from tetherkite.app.run import free_udp_ports
+    from tetherkite.app.run.command import free_udp_ports
 
     drone_port, rover_port = free_udp_ports(2)
     with tempfile.TemporaryDirectory(prefix="tk-bench-") as tmp:

@@ -36,7 +36,7 @@ def _run(out: Path, video: bool, scenario: str, size: str) -> float:
 
 
 def main() -> int:
-    from tetherkite.app.video import parse_size, render_video
+    from tetherkite.app.video.command import parse_size, render_video
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="smoke", help="the scenario to run and render")

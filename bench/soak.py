@@ -49,7 +49,7 @@ import psutil  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
-from tetherkite.app.run import free_udp_ports  # noqa: E402
+from tetherkite.app.run.command import free_udp_ports  # noqa: E402
 from tetherkite.app.scenario import scenario_path  # noqa: E402
 
 PY = [sys.executable, "-m", "tetherkite"]

@@ -20,8 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from tetherkite.app import sweep_results
-from tetherkite.app.sweep import main as sweep_main
+from tetherkite.app.sweep import results as sweep_results
+from tetherkite.app.sweep.command import main as sweep_main
 
 
 def one(tmp: Path, points: int, workers: int) -> tuple[float, float]:
@@ -42,7 +42,7 @@ def one(tmp: Path, points: int, workers: int) -> tuple[float, float]:
 
 
 def cluster_start_stop() -> float:
-    from tetherkite.app.sweep_exec import dask_client
+    from tetherkite.app.sweep.execute import dask_client
 
     started = time.perf_counter()
     with dask_client(1, None) as client:

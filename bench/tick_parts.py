@@ -22,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tetherkite.app.inprocess import run_in_process  # noqa: E402
+from tetherkite.app.run.inprocess import run_in_process  # noqa: E402
 from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
 from tetherkite.autopilot import mavlink_rover, simulator, vehicle  # noqa: E402
 from tetherkite.mission import control_step, offboard, runlog, vehicles  # noqa: E402

@@ -12,7 +12,7 @@
 
 Who is answered, what must be signed and what is logged is the users' policy: the vehicle side
 (tetherkite.autopilot.link), the ground client (tetherkite.mission.link), the test probe
-(tetherkite.autopilot.probe). The impairment proxy (tetherkite.app.proxy) relays raw datagrams and
+(tests.helpers.probe). The impairment proxy (tetherkite.app.proxy) relays raw datagrams and
 shares only the sockets, :func:`read_datagram` and the address parsing.
 """
 

@@ -1,7 +1,7 @@
 """A child process forked to do a process's writing beside it, on the other core.
 
 Used by the ground client for its run log (``tetherkite.mission.log_writer``) and by the
-simulator for its ground truth (``tetherkite.autopilot.truth_writer``): the parent pickles each
+simulator for its ground truth (``tetherkite.harness.truth_writer``): the parent pickles each
 message it hands over through a pipe and goes on; the child runs ``serve(message)`` on each, in
 order, and acknowledges each numbered one on a second pipe with ``(seq, value)``, the value
 ``serve`` returned (a file's size, a row count). What to do with an unacknowledged message when

@@ -86,7 +86,7 @@ class OffboardMission:
     def lockstep_tick(self) -> bool:
         """Run the next lockstep tick if both vehicles' markers for it are in; True if it ran.
 
-        The driver of a run in one process (tetherkite.app.inprocess) calls this (after
+        The driver of a run in one process (tetherkite.app.run.inprocess) calls this (after
         ``vehicles.pump(0.0)``) once the simulator has sent a tick."""
         state = self.vehicles.state
         marker = state["drone"].marker_ms

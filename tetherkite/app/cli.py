@@ -17,19 +17,19 @@ Main = Callable[[list[str]], int]
 
 
 def _run() -> Main:
-    from tetherkite.app.run import main
+    from tetherkite.app.run.command import main
 
     return main
 
 
 def _check() -> Main:
-    from tetherkite.app.check import main
+    from tetherkite.app.run.check import main
 
     return main
 
 
 def _sweep() -> Main:
-    from tetherkite.app.sweep import main
+    from tetherkite.app.sweep.command import main
 
     return main
 
@@ -53,13 +53,13 @@ def _explain() -> Main:
 
 
 def _video() -> Main:
-    from tetherkite.app.video import main
+    from tetherkite.app.video.command import main
 
     return main
 
 
 def _report() -> Main:
-    from tetherkite.app.report import main
+    from tetherkite.app.report.command import main
 
     return main
 

@@ -5,7 +5,7 @@ A scenario is composed of the typed models of the layers that consume it:
 for the firmware and ``tetherkite.mission.config.MissionConfig`` for the ground client (read by
 ``tetherkite.mission.scenario_reader``, the same reading ``tetherkite mission`` makes on its own),
 plus two tables of the application's: ``[faults]`` (what goes wrong on purpose) and ``[expect]``
-(the pass criteria that ``tetherkite.app.criteria`` checks). Unknown keys are errors at every
+(the pass criteria that ``tetherkite.app.run.criteria`` checks). Unknown keys are errors at every
 level, because a misspelt gain silently replaced by its default is the worst kind of wrong result.
 
 Every validation error becomes one ``ScenarioError`` whose message is
@@ -99,7 +99,7 @@ Band = tuple[float, float]
 
 
 class Expect(_Strict):
-    """``[expect]``: pass criteria, each optional; ``tetherkite.app.criteria`` evaluates them.
+    """``[expect]``: pass criteria, each optional; ``tetherkite.app.run.criteria`` evaluates them.
 
     Time windows: "settled" means from ``settle_time`` [s] if given, otherwise from
     ``settle_margin`` seconds after the rover last moved faster than 0.05 m/s. "Flight" means

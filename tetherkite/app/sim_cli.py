@@ -4,14 +4,14 @@
                    [--bind ADDR] [--truth-out FILE] [--duration S] [--signing-key HEX]
 
 The scenario is composed here, in the application layer (tetherkite.app.scenario), and handed to
-tetherkite.autopilot.simulator.Simulator as the typed models each layer owns.
+tetherkite.harness.simulator.Simulator as the typed models each layer owns.
 
 How long it runs: in real time until stopped (SIGINT / SIGTERM), whatever the scenario's
 ``duration``, as PX4 SITL does (a ground station must not see the vehicle vanish); ``--duration``
 sets an end. In lockstep it ends at the scenario's ``duration`` (or ``--duration``): a lockstep
 run is a batch run whose client flies that long. The ground truth is recorded only with
 ``--truth-out``: every control tick, streamed to a spool folder beside the file in chunks
-(tetherkite.autopilot.truth), so memory stays flat however long it runs; truth.npz is written at
+(tetherkite.harness.truth), so memory stays flat however long it runs; truth.npz is written at
 the end, atomically.
 """
 
@@ -24,8 +24,8 @@ import threading
 from pathlib import Path
 
 from tetherkite.app.scenario import ScenarioError, load_scenario, scenario_path
-from tetherkite.autopilot.simulator import Simulator
 from tetherkite.common.signing import parse_signing_key
+from tetherkite.harness.simulator import Simulator
 
 
 def _ports(text: str, what: str) -> tuple[int, int]:

@@ -1,0 +1,1 @@
+"""The simulator harness: the world, both vehicles' firmware and a clock in one process."""

@@ -1,0 +1,206 @@
+"""One scenario's simulator and ground client in this one process, over MAVLink in memory.
+
+``tetherkite run --transport memory`` (the default of ``run``, ``check`` and sweeps): the same
+:class:`tetherkite.harness.simulator.Simulator` and
+:class:`tetherkite.mission.offboard.OffboardMission` that ``tetherkite sim --lockstep`` and
+``tetherkite mission --lockstep`` run as two processes, joined by a
+:class:`tetherkite.common.transport.MemoryNetwork` instead of loopback UDP. Every byte is the same
+MAVLink 2 frame (batched into the same datagrams) through the same endpoint, parser and handlers;
+only the kernel, the two processes' wake-ups and the ``select`` calls go.
+
+One thread alternates the two sides as the lockstep protocol (docs/interfaces.md) orders them:
+the simulator steps to tick k and sends its telemetry, markers last; the client folds it in and
+runs tick k (commands, then one setpoint per vehicle); the simulator reads them and steps on.
+Nothing waits: a vehicle whose tick setpoint is missing after the client's turn (a client
+stopped by ``faults.mission_stop_at``) is timed out at once, where over UDP the simulator waits
+``lockstep_timeout`` wall seconds first. The run folder gets the files the two processes write:
+truth.npz, log.csv, explain.jsonl, telemetry.tlog, sim.stderr.txt and mission.stderr.txt.
+
+Pipelined lockstep (``[rates] client_latency_ticks = 1``) keeps its order here too: the
+simulator steps tick k+1's physics, holding its telemetry, before it reads the client's tick-k
+setpoints, so the run is the one two processes fly (the same truth.npz, log.csv, explain.jsonl),
+only not faster: in one thread nothing overlaps (``tetherkite run`` flies it over UDP).
+
+The ground client still reads its own tables of the scenario file
+(:func:`tetherkite.mission.scenario_reader.load_mission_config`), as ``tetherkite mission`` does;
+``tetherkite mission`` itself stays a process free of simulator code.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import gc
+import math
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from tetherkite.common.startup import collector_paused
+from tetherkite.common.transport import MemoryNetwork
+
+# The client's addresses on the memory network: PX4 SITL's offboard ports, as over UDP
+DRONE_PORT, ROVER_PORT = 14540, 14541
+PROGRESS_EVERY_S = 0.5  # wall seconds between progress reports
+
+
+class RunFailed(RuntimeError):
+    """A run that could not finish (timed out)."""
+
+
+_exit_hooked = False
+
+
+def _skip_collection_at_exit() -> None:
+    """At interpreter exit, leave the objects still alive out of the cycle collector
+    (``gc.freeze`` in an atexit hook, once a process).
+
+    CPython's finalization runs full collections over every object left (~50k after a run:
+    pydantic, pymavlink, numpy), about 60 ms of CPU, only to free memory the OS takes back
+    anyway; refcounting still frees the rest as the modules are cleared, atexit hooks (the
+    truth spool's ``weakref.finalize``, logging) still run, and every file a run writes is
+    closed before ``run_in_process`` returns."""
+    global _exit_hooked
+    if not _exit_hooked:
+        _exit_hooked = True
+        atexit.register(gc.freeze)
+
+
+def run_in_process(
+    scenario,
+    run_dir: Path,
+    *,
+    on_progress: Callable[[float, float], None] | None = None,
+    timeout: float | None = None,
+) -> dict[str, Any]:
+    """Fly ``scenario`` (its file already at ``run_dir``/scenario.toml) into ``run_dir``.
+
+    Returns what :func:`tetherkite.app.run.command.run_processes` returns: ``sim_rc`` and
+    ``mission_rc`` (0, or 1 when that side raised: its traceback is in its stderr file),
+    ``wall_s``; and ``lockstep_timeouts``. ``on_progress(t, rtf)`` is called about twice a
+    second of wall time; past ``timeout`` wall seconds :class:`RunFailed` is raised."""
+    with collector_paused():  # first use imports pybullet, pymavlink's dialect, the client
+        from tetherkite.harness.simulator import Simulator
+        from tetherkite.mission.offboard import OffboardMission
+        from tetherkite.mission.scenario_reader import load_mission_config
+
+    run_dir = Path(run_dir)
+    timeout = timeout if timeout is not None else 120.0 + 20.0 * scenario.duration
+    started = time.perf_counter()
+    network = MemoryNetwork()
+    cfg = load_mission_config(run_dir / "scenario.toml")  # the client's own reading, as over UDP
+    link = cfg.link.model_copy(
+        update={"drone": f"udpin:127.0.0.1:{DRONE_PORT}", "rover": f"udpin:127.0.0.1:{ROVER_PORT}"}
+    )
+    cfg = cfg.model_copy(update={"link": link})
+    sim_rc = mission_rc = 0
+    with contextlib.ExitStack() as stack:
+        mission_log = stack.enter_context(open(run_dir / "mission.stderr.txt", "w"))
+        sim_log = stack.enter_context(open(run_dir / "sim.stderr.txt", "w"))
+        # the client first: it holds the addresses the simulator sends to
+        mission = OffboardMission(cfg, lockstep=True, log_dir=run_dir, network=network)
+        sim = Simulator(
+            scenario.world,
+            scenario.autopilot,
+            control_hz=scenario.rates.control_hz,
+            lockstep=True,
+            drone_ports=(DRONE_PORT, 0),
+            rover_ports=(ROVER_PORT, 0),
+            record_truth=True,
+            origin=scenario.origin,
+            network=network,
+        )
+        client: OffboardMission | None = mission
+
+        def client_failed() -> None:
+            nonlocal mission_rc
+            mission_rc = 1
+            mission_log.write(traceback.format_exc())
+            stop_client()
+
+        def stop_client() -> None:
+            nonlocal client
+            if client is not None:
+                with contextlib.redirect_stderr(mission_log):
+                    client.close()
+                client = None
+
+        end = float(scenario.duration)
+        if sim.truth is not None:
+            # the ticks this loop records, to the first at or past the end: the truth writer
+            # then compresses truth.npz as they come (a count that comes out wrong only costs
+            # the compressing at the end, as without it)
+            sim.truth.expect(math.ceil((end - 1e-9) * scenario.rates.control_hz) + 1)
+        wall0 = last = time.monotonic()
+        try:
+            try:
+                sim.start_lockstep()
+                vehicles = mission.vehicles
+                pipelined = bool(sim.client_latency_ticks)
+                tick_ms = sim.advance_tick()
+                while True:
+                    if client is not None:
+                        try:
+                            vehicles.pump(0.0)
+                            client.lockstep_tick()
+                            if client.phase == "done":
+                                stop_client()  # its links close, as a client process exits
+                        except Exception:  # noqa: BLE001 - a dead client: the sim flies on
+                            client_failed()
+                    if sim.t >= end - 1e-9:
+                        break
+                    # pipelined: the next tick's physics before this tick's setpoints are read
+                    # (after tick 0, the handshake, which reads them first as over UDP)
+                    ahead = pipelined and sim.tick > 0
+                    if ahead:
+                        sim.step_ahead()
+                    sim.poll()
+                    waiting = sim.waiting_for(tick_ms)
+                    if waiting:
+                        sim.time_out(tick_ms, waiting)
+                    if not pipelined:
+                        sim.tick += 1
+                        tick_ms = sim.advance_tick()
+                    else:
+                        if not ahead:
+                            sim.step_ahead()
+                        tick_ms = sim.send_tick()
+                    now = time.monotonic()
+                    if now - last >= PROGRESS_EVERY_S:
+                        last = now
+                        if on_progress is not None:
+                            on_progress(sim.t, sim.t / max(now - wall0, 1e-9))
+                        if time.perf_counter() - started > timeout:
+                            raise RunFailed(f"timed out after {timeout:.0f} s of wall time")
+            except (KeyboardInterrupt, RunFailed):
+                raise
+            except Exception:  # noqa: BLE001 - reported as the sim's exit code, as a process's
+                sim_rc = 1
+                sim_log.write(traceback.format_exc())
+        finally:
+            stop_client()
+            sim_log.write(
+                f"sim: stopped at t={sim.t:.3f} s, lockstep timeouts {sim.lockstep_timeouts}, "
+                f"invalid setpoints {sum(m.invalid_setpoints for m in sim.mavlink)}\n"
+            )
+            try:
+                if sim.truth is not None:
+                    sim.truth.save(run_dir / "truth.npz")
+            except Exception:  # noqa: BLE001 - no truth (its writer gone): the sim failed
+                sim_rc = 1
+                sim_log.write(traceback.format_exc())
+            finally:
+                try:
+                    sim.close()
+                except Exception:  # noqa: BLE001 - as a process's exit code says it
+                    sim_rc = 1
+                    sim_log.write(traceback.format_exc())
+    _skip_collection_at_exit()
+    return {
+        "sim_rc": sim_rc,
+        "mission_rc": mission_rc,
+        "wall_s": time.perf_counter() - started,
+        "lockstep_timeouts": sim.lockstep_timeouts,
+    }
