@@ -65,60 +65,280 @@ class AutopilotParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    k_eta_p: Vec3 = (100.0, 100.0, 100.0)
-    k_eta_d: Vec3 = (20.0, 20.0, 20.0)
-    COM_OF_LOSS_T: float = Field(1.0, gt=0.0, le=60.0)
-    failsafe: Literal["descend", "hold", "disarm"] = "descend"
-    land_speed: float = Field(0.5, gt=0.0, le=3.0)
-    vz_kp: float = Field(4.0, ge=0.0)
-    vz_ki: float = Field(2.0, ge=0.0)
-    max_tilt: float = Field(0.6, gt=0.0, le=1.5)
-    rover_law: Literal["tracker", "paper"] = "tracker"
-    k_g_p: Vec2 = (0.4, 0.4)
-    k_g_d: Vec2 = (1.0, 1.0)
-    rover_max_speed: float = Field(1.0, gt=0.0)
-    rover_heading_gain: float = Field(3.0, gt=0.0)
-    rover_speed_gain: float = Field(1.0, gt=0.0)
-    rover_accept_radius: float = Field(0.05, ge=0.0)
-    lockstep_timeout: float = Field(2.0, gt=0.0)
-    client_latency_ticks: Literal[0, 1] = 0
-    start_airborne: bool = False
+    k_eta_p: Vec3 = Field(
+        (100.0, 100.0, 100.0),
+        description=(
+            "Proportional gains of the attitude law Eq. 30-32, roll, pitch, yaw [(rad/s)/rad]: "
+            "rotor-speed deviation per rad of attitude error; the paper's 100"
+        ),
+    )
+    k_eta_d: Vec3 = Field(
+        (20.0, 20.0, 20.0),
+        description=(
+            "Derivative gains of Eq. 30-32, roll, pitch, yaw [(rad/s)/(rad/s)]: rotor-speed "
+            "deviation per rad/s of rate error; the paper's 20"
+        ),
+    )
+    COM_OF_LOSS_T: float = Field(
+        1.0,
+        gt=0.0,
+        le=60.0,
+        description=(
+            "Time without an offboard setpoint before the failsafe acts [s] (PX4's COM_OF_LOSS_T)"
+        ),
+    )
+    failsafe: Literal["descend", "hold", "disarm"] = Field(
+        "descend",
+        description=(
+            "Action on offboard loss: descend (level, sink at land_speed: PX4 AUTO.LAND), hold "
+            "(level, hold height: AUTO.LOITER) or disarm (rotors off)"
+        ),
+    )
+    land_speed: float = Field(
+        0.5,
+        gt=0.0,
+        le=3.0,
+        description="Descent rate of LAND and of the failsafe [m/s] (PX4's MPC_LAND_SPEED)",
+    )
+    vz_kp: float = Field(
+        4.0,
+        ge=0.0,
+        description=(
+            "Proportional gain of the vertical-speed loop of the firmware's own modes "
+            "[N/(m/s)] (parameter MPC_Z_VEL_P)"
+        ),
+    )
+    vz_ki: float = Field(
+        2.0,
+        ge=0.0,
+        description="Integral gain of the vertical-speed loop [N/m] (parameter MPC_Z_VEL_I)",
+    )
+    max_tilt: float = Field(
+        0.6,
+        gt=0.0,
+        le=1.5,
+        description=(
+            "Tilt limit of the firmware's modes and setpoints [rad] (PX4's MPC_TILTMAX_AIR, in "
+            "degrees there)"
+        ),
+    )
+    rover_law: Literal["tracker", "paper"] = Field(
+        "tracker",
+        description=(
+            "The rover's law: tracker (its own go-to-goal and velocity tracker) or paper (Eq. "
+            "20 with k_g_p, k_g_d)"
+        ),
+    )
+    k_g_p: Vec2 = Field(
+        (0.4, 0.4), description="Gains rho of Eq. 20 along X_W, Y_W [1/s]; the paper's 0.4"
+    )
+    k_g_d: Vec2 = Field(
+        (1.0, 1.0),
+        description="Gains k_g^d of Eq. 20 along X_W, Y_W, on the path velocity [-]; the paper's 1",
+    )
+    rover_max_speed: float = Field(
+        1.0, gt=0.0, description="Top speed of the rover [m/s] (parameter GND_SPEED_MAX)"
+    )
+    rover_heading_gain: float = Field(
+        3.0,
+        gt=0.0,
+        description=(
+            "Heading gain of the rover's tracker [1/s]: yaw rate per rad of heading error "
+            "(GND_HDG_P)"
+        ),
+    )
+    rover_speed_gain: float = Field(
+        1.0,
+        gt=0.0,
+        description=(
+            "Speed gain of the rover's tracker [1/s]: speed per m of distance to the target "
+            "(GND_SPEED_P)"
+        ),
+    )
+    rover_accept_radius: float = Field(
+        0.05,
+        ge=0.0,
+        description=(
+            "Distance at which the rover's tracker counts a target reached [m] (GND_ACC_RAD)"
+        ),
+    )
+    lockstep_timeout: float = Field(
+        2.0, gt=0.0, description="Wall time the lockstep clock waits for a tick's setpoints [s]"
+    )
+    client_latency_ticks: Literal[0, 1] = Field(
+        0,
+        description=(
+            "The ground client's latency in control ticks [-]: set in [rates] client_latency_ticks"
+        ),
+    )
+    start_airborne: bool = Field(
+        False,
+        description=(
+            "true: the drone starts armed in AUTO.LOITER at its start position, as a tethered "
+            "drone already flying; false: disarmed, as PX4 boots"
+        ),
+    )
     # PX4's multicopter position control (mc_pos_control), PX4's names, units and defaults
-    MPC_XY_P: float = Field(0.95, ge=0.0, le=2.0)
-    MPC_Z_P: float = Field(1.0, ge=0.0, le=1.5)
-    MPC_XY_VEL_P_ACC: float = Field(1.8, gt=0.0, le=15.0)
-    MPC_XY_VEL_I_ACC: float = Field(0.4, ge=0.0, le=60.0)
-    MPC_XY_VEL_D_ACC: float = Field(0.2, ge=0.0, le=2.0)
-    MPC_Z_VEL_P_ACC: float = Field(4.0, ge=2.0, le=15.0)
-    MPC_Z_VEL_I_ACC: float = Field(2.0, ge=0.2, le=3.0)
-    MPC_Z_VEL_D_ACC: float = Field(0.0, ge=0.0, le=2.0)
-    MPC_XY_VEL_MAX: float = Field(12.0, ge=0.0, le=20.0)
-    MPC_XY_CRUISE: float = Field(5.0, ge=0.0, le=20.0)
-    MPC_Z_VEL_MAX_UP: float = Field(3.0, ge=0.5, le=8.0)
-    MPC_Z_VEL_MAX_DN: float = Field(1.5, ge=0.5, le=4.0)
-    MPC_ACC_HOR: float = Field(3.0, ge=2.0, le=15.0)
-    MPC_THR_MIN: float = Field(0.12, ge=0.05, le=1.0)
-    MPC_THR_MAX: float = Field(1.0, ge=0.0, le=1.0)
-    MPC_TKO_SPEED: float = Field(1.5, ge=1.0, le=5.0)
-    MPC_TKO_RAMP_T: float = Field(3.0, ge=0.1, le=1.0e3)
+    MPC_XY_P: float = Field(
+        0.95,
+        ge=0.0,
+        le=2.0,
+        description="Proportional gain of the horizontal position error [1/s] (PX4)",
+    )
+    MPC_Z_P: float = Field(
+        1.0,
+        ge=0.0,
+        le=1.5,
+        description="Proportional gain of the vertical position error [1/s] (PX4)",
+    )
+    MPC_XY_VEL_P_ACC: float = Field(
+        1.8,
+        gt=0.0,
+        le=15.0,
+        description="Proportional gain of the horizontal velocity error [1/s]: m/s^2 per m/s (PX4)",
+    )
+    MPC_XY_VEL_I_ACC: float = Field(
+        0.4,
+        ge=0.0,
+        le=60.0,
+        description="Integral gain of the horizontal velocity error [1/s^2] (PX4)",
+    )
+    MPC_XY_VEL_D_ACC: float = Field(
+        0.2,
+        ge=0.0,
+        le=2.0,
+        description="Derivative gain of the horizontal velocity error [-]: m/s^2 per m/s^2 (PX4)",
+    )
+    MPC_Z_VEL_P_ACC: float = Field(
+        4.0,
+        ge=2.0,
+        le=15.0,
+        description="Proportional gain of the vertical velocity error [1/s] (PX4)",
+    )
+    MPC_Z_VEL_I_ACC: float = Field(
+        2.0,
+        ge=0.2,
+        le=3.0,
+        description="Integral gain of the vertical velocity error [1/s^2] (PX4)",
+    )
+    MPC_Z_VEL_D_ACC: float = Field(
+        0.0, ge=0.0, le=2.0, description="Derivative gain of the vertical velocity error [-] (PX4)"
+    )
+    MPC_XY_VEL_MAX: float = Field(
+        12.0, ge=0.0, le=20.0, description="Largest horizontal velocity [m/s] (PX4)"
+    )
+    MPC_XY_CRUISE: float = Field(
+        5.0, ge=0.0, le=20.0, description="Horizontal cruise speed of the auto modes [m/s] (PX4)"
+    )
+    MPC_Z_VEL_MAX_UP: float = Field(
+        3.0, ge=0.5, le=8.0, description="Largest climb rate [m/s] (PX4)"
+    )
+    MPC_Z_VEL_MAX_DN: float = Field(
+        1.5, ge=0.5, le=4.0, description="Largest descent rate [m/s] (PX4)"
+    )
+    MPC_ACC_HOR: float = Field(
+        3.0, ge=2.0, le=15.0, description="Largest horizontal acceleration [m/s^2] (PX4)"
+    )
+    MPC_THR_MIN: float = Field(
+        0.12,
+        ge=0.05,
+        le=1.0,
+        description="Least collective thrust in the auto modes, normalised [-] (PX4)",
+    )
+    MPC_THR_MAX: float = Field(
+        1.0, ge=0.0, le=1.0, description="Largest collective thrust, normalised [-] (PX4)"
+    )
+    MPC_TKO_SPEED: float = Field(
+        1.5, ge=1.0, le=5.0, description="Climb rate of a takeoff [m/s] (PX4)"
+    )
+    MPC_TKO_RAMP_T: float = Field(
+        3.0, ge=0.1, le=1.0e3, description="Time of the takeoff's thrust ramp [s] (PX4)"
+    )
     # navigator (mission_params.yaml, rtl_params.yaml, navigator_params.yaml)
-    MIS_TAKEOFF_ALT: float = Field(2.5, ge=0.0)
-    RTL_RETURN_ALT: float = Field(3.0, ge=0.0, le=150.0)
-    RTL_DESCEND_ALT: float = Field(2.0, ge=0.0, le=100.0)
-    RTL_LAND_DELAY: float = Field(0.0, ge=-1.0, le=300.0)
-    RTL_MIN_DIST: float = Field(10.0, ge=0.5, le=100.0)
-    RTL_CONE_ANG: float = Field(45.0, ge=0.0, le=90.0)
-    NAV_ACC_RAD: float = Field(0.5, ge=0.05, le=200.0)
-    NAV_MC_ALT_RAD: float = Field(0.8, ge=0.05, le=200.0)
+    MIS_TAKEOFF_ALT: float = Field(
+        2.5,
+        ge=0.0,
+        description=(
+            "Takeoff height above the current altitude when NAV_TAKEOFF's param 7 is NaN [m] (PX4)"
+        ),
+    )
+    RTL_RETURN_ALT: float = Field(
+        3.0,
+        ge=0.0,
+        le=150.0,
+        description=(
+            "Return altitude above home [m]; 3 m, not PX4's 60 m, within a 5 m tether's reach"
+        ),
+    )
+    RTL_DESCEND_ALT: float = Field(
+        2.0,
+        ge=0.0,
+        le=100.0,
+        description="Altitude above home a return descends to before it lands [m]; PX4's is 30 m",
+    )
+    RTL_LAND_DELAY: float = Field(
+        0.0,
+        ge=-1.0,
+        le=300.0,
+        description="Hover time at RTL_DESCEND_ALT before landing [s]; -1: stay (PX4)",
+    )
+    RTL_MIN_DIST: float = Field(
+        10.0,
+        ge=0.5,
+        le=100.0,
+        description=(
+            "Horizontal distance from home within which the return altitude follows the cone "
+            "[m] (PX4)"
+        ),
+    )
+    RTL_CONE_ANG: float = Field(
+        45.0,
+        ge=0.0,
+        le=90.0,
+        description="Half-angle of the return-altitude cone above home [deg] (PX4)",
+    )
+    NAV_ACC_RAD: float = Field(
+        0.5,
+        ge=0.05,
+        le=200.0,
+        description=(
+            "Horizontal acceptance radius of a reposition and of the return's legs [m]; PX4's "
+            "10 m is a fixed-wing's"
+        ),
+    )
+    NAV_MC_ALT_RAD: float = Field(
+        0.8, ge=0.05, le=200.0, description="Vertical acceptance radius [m] (PX4)"
+    )
     # commander and land detector (commander_params.yaml, land_detector_params_mc.c)
-    COM_DISARM_LAND: float = Field(2.0, le=20.0)
-    COM_DISARM_PRFLT: float = Field(10.0, le=20.0)
-    LNDMC_TRIG_TIME: float = Field(1.0, ge=0.1, le=10.0)
-    LNDMC_Z_VEL_MAX: float = Field(0.25, gt=0.0)
-    LNDMC_XY_VEL_MAX: float = Field(1.5, gt=0.0)
-    LNDMC_ROT_MAX: float = Field(20.0, gt=0.0)
+    COM_DISARM_LAND: float = Field(
+        2.0,
+        le=20.0,
+        description="Time landed after a takeoff before the auto-disarm [s]; <= 0: never (PX4)",
+    )
+    COM_DISARM_PRFLT: float = Field(
+        10.0, le=20.0, description="Time armed without a takeoff before the auto-disarm [s] (PX4)"
+    )
+    LNDMC_TRIG_TIME: float = Field(
+        1.0, ge=0.1, le=10.0, description="Time the land detector's conditions must hold [s] (PX4)"
+    )
+    LNDMC_Z_VEL_MAX: float = Field(
+        0.25, gt=0.0, description="Largest vertical speed of a landed vehicle [m/s] (PX4)"
+    )
+    LNDMC_XY_VEL_MAX: float = Field(
+        1.5, gt=0.0, description="Largest horizontal speed of a landed vehicle [m/s] (PX4)"
+    )
+    LNDMC_ROT_MAX: float = Field(
+        20.0, gt=0.0, description="Largest rotation rate of a landed vehicle [deg/s] (PX4)"
+    )
     # PX4 SITL's simulated GPS receiver (sensor_gps_sim): satellites used, a 3-D fix from 4
-    SIM_GPS_USED: int = Field(10, ge=0, le=50)
+    SIM_GPS_USED: int = Field(
+        10,
+        ge=0,
+        le=50,
+        description=(
+            "Satellites the simulated GPS receiver uses [-]; below 4 there is no fix (PX4 SITL)"
+        ),
+    )
 
     @field_validator("k_eta_p", "k_eta_d", "k_g_p", "k_g_d")
     @classmethod

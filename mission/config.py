@@ -28,16 +28,32 @@ class PathConfig(_Strict):
     (experiment Case 2).
     """
 
-    kind: Literal["goal", "line", "circle"] = "goal"
-    start: Vec2 = (0.0, 0.0)
-    goal: Vec2 = (-5.0, 5.0)
-    center: Vec2 = (0.0, 1.0)
-    speed: float = Field(0.2, gt=0, description="m/s along a line or circle")
-    laps: float | None = Field(None, gt=0)
-    k_g_p: Vec2 = Field((0.4, 0.4), description="ρ of Eq. 20 per axis, 1/s")
-    k_g_d: Vec2 = Field((1.0, 1.0), description="k_g^d of Eq. 20: weight of the path velocity")
-    max_speed: float = Field(1.0, gt=0, description="rover top speed, m/s")
-    start_delay: float = Field(0.0, ge=0, description="s after OFFBOARD before the path starts")
+    kind: Literal["goal", "line", "circle"] = Field(
+        "goal",
+        description=(
+            "Path: goal (drive to goal, the paper's simulation), line (start to goal at speed, "
+            "experiment Case 1) or circle (round center through start at speed, experiment "
+            "Case 2)"
+        ),
+    )
+    start: Vec2 = Field(
+        (0.0, 0.0), description="Start point of a line or circle, world frame W [m]"
+    )
+    goal: Vec2 = Field((-5.0, 5.0), description="Goal of a goal or line path, world frame W [m]")
+    center: Vec2 = Field((0.0, 1.0), description="Centre of a circle, world frame W [m]")
+    speed: float = Field(0.2, gt=0, description="Speed along a line or circle [m/s]")
+    laps: float | None = Field(None, gt=0, description="Laps of a circle [-]; unset: forever")
+    k_g_p: Vec2 = Field((0.4, 0.4), description="Gains rho of Eq. 20 along X_W, Y_W [1/s]")
+    k_g_d: Vec2 = Field(
+        (1.0, 1.0),
+        description="Gains k_g^d of Eq. 20 along X_W, Y_W: the weight of the path velocity [-]",
+    )
+    max_speed: float = Field(
+        1.0, gt=0, description="Top speed of the rover's commanded velocity [m/s]"
+    )
+    start_delay: float = Field(
+        0.0, ge=0, description="Time after OFFBOARD before the path starts [s]"
+    )
 
     @model_validator(mode="after")
     def _circle_has_radius(self) -> PathConfig:

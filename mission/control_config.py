@@ -30,9 +30,24 @@ class FuzzyVariableConfig(_Strict):
     the variable's unit; ``None`` picks the width at which neighbours cross at 0.5.
     """
 
-    limit: float = Field(gt=0.0, description="half-width of the universe, in the variable's unit")
-    sigma: float | None = Field(default=None, gt=0.0, description="Gaussian width; None = auto")
-    points: int = Field(default=201, ge=11, le=20001, description="samples of the universe")
+    limit: float = Field(
+        gt=0.0,
+        description=(
+            "Half-width of the universe [-limit, limit], in the variable's unit [N, N/s, rad "
+            "or rad/s]"
+        ),
+    )
+    sigma: float | None = Field(
+        default=None,
+        gt=0.0,
+        description=(
+            "Width of each Gaussian membership function, in the variable's unit [N, N/s, rad "
+            "or rad/s]; unset: neighbours cross at 0.5"
+        ),
+    )
+    points: int = Field(
+        default=201, ge=11, le=20001, description="Samples of the universe for the centroid [-]"
+    )
 
     def centres(self) -> list[float]:
         step = self.limit / 2.0
@@ -78,9 +93,19 @@ class ForceEstimatorConfig(_Strict):
     ``measurement_noise``: load-cell noise standard deviation r, N.
     """
 
-    process_noise: float = Field(default=50.0, gt=0.0)
-    measurement_noise: float = Field(default=0.3, gt=0.0)
-    initial_rate_std: float = Field(default=5.0, gt=0.0, description="N/s")
+    process_noise: float = Field(
+        default=50.0,
+        gt=0.0,
+        description="Spectral density q of the white force acceleration [(N/s^2)^2 s]",
+    )
+    measurement_noise: float = Field(
+        default=0.3, gt=0.0, description="Standard deviation r of the load cell's noise [N]"
+    )
+    initial_rate_std: float = Field(
+        default=5.0,
+        gt=0.0,
+        description="Initial standard deviation of the force rate estimate [N/s]",
+    )
 
 
 class AdaptiveConfig(_Strict):
@@ -101,20 +126,62 @@ class AdaptiveConfig(_Strict):
     relative to the rover's reference: it settles where the motion stops, not at the wind force.
     """
 
-    k_t_theta: float = 0.01
-    k_t_psi: float = 0.01
-    k_t_phi: float = Field(
-        default=0.0, ge=0.0, description="rad/N, lateral damping roll (past the paper); 0 = none"
+    k_t_theta: float = Field(
+        0.01, description="Gain k_t_theta from u_o to pitch, Eq. 28 [rad/N]; the paper's 0.01"
     )
-    K_o: tuple[float, float, float] = (0.01, 0.01, 0.0)
-    Gamma: tuple[float, float, float] = (0.22, 1.0, 0.0)
-    k_o: float = Field(default=1.0, ge=0.0)
-    leakage: float = Field(default=0.0, ge=0.0)
-    observer: Literal["paper", "momentum"] | None = None
-    observer_bandwidth: float = Field(default=2.0, gt=0.0, description="rad/s")
-    estimate_limit: float = Field(default=20.0, gt=0.0, description="|F_w| clamp per axis, N")
+    k_t_psi: float = Field(
+        0.01, description="Gain k_t_psi from u_o to yaw, Eq. 29 [rad/N]; the paper's 0.01"
+    )
+    k_t_phi: float = Field(
+        default=0.0,
+        ge=0.0,
+        description=(
+            "Gain from the lateral share of Eq. 17's damping to roll [rad/N] (past the paper); "
+            "0: no roll"
+        ),
+    )
+    K_o: tuple[float, float, float] = Field(
+        (0.01, 0.01, 0.0),
+        description="Diagonal of K_o, the damping of Eq. 17 [N s/m]; the paper's (0.01, 0.01, 0)",
+    )
+    Gamma: tuple[float, float, float] = Field(
+        (0.22, 1.0, 0.0),
+        description=(
+            "Diagonal of Gamma, the adaptation gains of Eq. 22 [N s/m]; the paper's (0.22, 1, 0)"
+        ),
+    )
+    k_o: float = Field(
+        default=1.0,
+        ge=0.0,
+        description="Gain k_o of the filtered error of Eq. 21 [1/s]; not given by the paper",
+    )
+    leakage: float = Field(
+        default=0.0,
+        ge=0.0,
+        description=(
+            "Sigma-modification rate pulling the estimate back to zero [1/s] (past the paper); "
+            "0: the paper's Eq. 22"
+        ),
+    )
+    observer: Literal["paper", "momentum"] | None = Field(
+        None,
+        description=(
+            "paper: integrate Eq. 22; momentum: estimate the wind from m dv/dt = thrust + F^m "
+            "+ F_w (past the paper); unset: paper for adaptive, momentum for fuzzy-adaptive"
+        ),
+    )
+    observer_bandwidth: float = Field(
+        default=2.0, gt=0.0, description="Bandwidth of the momentum observer [rad/s]"
+    )
+    estimate_limit: float = Field(
+        default=20.0, gt=0.0, description="Clamp of the wind-force estimate per axis [N]"
+    )
     accel_filter_tau: float = Field(
-        default=0.1, gt=0.0, description="s, low-pass on the differentiated drone velocity (Eq. 21)"
+        default=0.1,
+        gt=0.0,
+        description=(
+            "Time constant of the low-pass on the differentiated drone velocity (Eq. 21) [s]"
+        ),
     )
 
     @field_validator("K_o", "Gamma")
@@ -134,20 +201,45 @@ class ControllerConfig(_Strict):
     psi^d = psi + psi^f (Eq. 12 read in the drone's heading frame).
     """
 
-    kind: Literal["fuzzy", "adaptive", "fuzzy-adaptive"] = "fuzzy"
-    T_eq: float = Field(default=4.0, gt=0.0, description="equilibrium tension, N")
-    alpha_eq: float = Field(default=1.22, description="tether angle with the ground, rad")
-    theta_eq: float | None = Field(
-        default=None, description="override Eq. 6, rad (the experiment used 0.07)"
+    kind: Literal["fuzzy", "adaptive", "fuzzy-adaptive"] = Field(
+        "fuzzy",
+        description=(
+            "Controller: fuzzy (§5.1, Eq. 11-14), adaptive (§5.2, Eq. 17-22, 28-29) or "
+            "fuzzy-adaptive (the fuzzy controller with the adaptive wind estimate, past the "
+            "paper)"
+        ),
     )
-    yaw_mode: Literal["rate", "angle"] = "rate"
-    max_tilt: float = Field(default=0.5, gt=0.0, lt=1.5, description="|theta^d| clamp, rad")
-    max_yaw_rate: float = Field(default=1.0, gt=0.0, description="|yaw rate| clamp, rad/s")
+    T_eq: float = Field(default=4.0, gt=0.0, description="Equilibrium tether tension T_eq [N]")
+    alpha_eq: float = Field(
+        default=1.22, description="Equilibrium tether angle with the ground alpha_eq [rad]"
+    )
+    theta_eq: float | None = Field(
+        default=None,
+        description=(
+            "Equilibrium pitch, overriding Eq. 6 [rad] (the experiment used 0.07); unset: Eq. 6"
+        ),
+    )
+    yaw_mode: Literal["rate", "angle"] = Field(
+        "rate",
+        description=(
+            "rate: psi^f is a yaw rate (the paper's experiment); angle: psi^d = psi + psi^f "
+            "(Eq. 12)"
+        ),
+    )
+    max_tilt: float = Field(
+        default=0.5, gt=0.0, lt=1.5, description="Clamp of the pitch command |theta^d| [rad]"
+    )
+    max_yaw_rate: float = Field(
+        default=1.0, gt=0.0, description="Clamp of the yaw-rate command [rad/s]"
+    )
     pitch: FuzzyAxisConfig = Field(default_factory=_pitch_default)
     yaw: FuzzyAxisConfig = Field(default_factory=_yaw_default)
     adaptive: AdaptiveConfig = Field(default_factory=AdaptiveConfig)
     estimator: ForceEstimatorConfig = Field(default_factory=ForceEstimatorConfig)
-    explain: bool = Field(default=True, description="build the explanation dict at each tick")
+    explain: bool = Field(
+        default=True,
+        description="true: build the fuzzy controller's explanation at each tick (explain.jsonl)",
+    )
 
     @model_validator(mode="after")
     def _check_angles(self) -> ControllerConfig:

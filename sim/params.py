@@ -45,25 +45,57 @@ class _Model(BaseModel):
 class RoverParams(_Model):
     """Differential-drive rover (``sim/assets/rover.urdf``)."""
 
-    mass: PositiveFloat = 3.0  # kg; the paper's simulation rover (§6.1); ~1 kg for a TurtleBot3
-    max_wheel_torque: PositiveFloat = 1.5  # N m per wheel (a Dynamixel XL430's stall torque)
-    brake_torque: PositiveFloat = 20.0  # N m per wheel while braked
-    wheel_friction: PositiveFloat = 1.0  # lateral friction coefficient of the tyres
-    caster_friction: NonNegFloat = 0.01
+    mass: PositiveFloat = Field(
+        3.0,
+        description=(
+            "Rover mass [kg]; the paper's simulated rover 3 kg (§6.1), about 1 kg for a TurtleBot3"
+        ),
+    )
+    max_wheel_torque: PositiveFloat = Field(
+        1.5,
+        description="Largest torque of each wheel's motor [N m] (a Dynamixel XL430's stall torque)",
+    )
+    brake_torque: PositiveFloat = Field(
+        20.0, description="Torque holding each wheel while the rover is braked [N m]"
+    )
+    wheel_friction: PositiveFloat = Field(
+        1.0, description="Lateral friction coefficient of the tyres [-]"
+    )
+    caster_friction: NonNegFloat = Field(0.01, description="Friction coefficient of the caster [-]")
 
 
 class DroneParams(_Model):
     """Quadrotor: ``variant`` picks the URDF; ``None`` fields take its ``<properties>``."""
 
-    variant: Literal["paper", "crazyflie"] = "paper"
-    mass: PositiveFloat | None = None  # kg; overrides the URDF's (inertia scaled with it)
-    k_f: PositiveFloat | None = None  # N s^2, thrust f = k_f w^2 (Eq. 8)
-    k_m: PositiveFloat | None = None  # N m s^2, yaw moment M = k_m w^2 (Eq. 10)
-    arm_length: PositiveFloat | None = None  # m, L of Eq. 10
-    max_rotor_speed: PositiveFloat | None = None  # rad/s
-    rotor_time_constant: NonNegFloat = 0.0  # s, first-order rotor lag; 0 = none
-    drag_coefficient: NonNegFloat | None = None  # C_d of the wind drag model
-    frontal_area: NonNegFloat | None = None  # m^2, A of the wind drag model
+    variant: Literal["paper", "crazyflie"] = Field(
+        "paper",
+        description=(
+            "Airframe, picks the URDF: the paper's 1 kg quadrotor or a Crazyflie (the paper's "
+            "experiment)"
+        ),
+    )
+    mass: PositiveFloat | None = Field(
+        None, description="Drone mass [kg]; overrides the URDF's, its inertia scaled with it"
+    )
+    k_f: PositiveFloat | None = Field(
+        None, description="Rotor thrust coefficient k_f of f = k_f w^2 (Eq. 8) [N s^2]"
+    )
+    k_m: PositiveFloat | None = Field(
+        None, description="Rotor drag-moment coefficient k_m of M = k_m w^2 (Eq. 10) [N m s^2]"
+    )
+    arm_length: PositiveFloat | None = Field(
+        None, description="Arm length L of Eq. 10, centre to rotor [m]"
+    )
+    max_rotor_speed: PositiveFloat | None = Field(None, description="Largest rotor speed [rad/s]")
+    rotor_time_constant: NonNegFloat = Field(
+        0.0, description="Time constant of a first-order rotor lag [s]; 0: none"
+    )
+    drag_coefficient: NonNegFloat | None = Field(
+        None, description="Drag coefficient C_d of the wind drag model [-]"
+    )
+    frontal_area: NonNegFloat | None = Field(
+        None, description="Frontal area A of the wind drag model [m^2]"
+    )
 
     def resolved(self) -> dict[str, float]:
         """Every constant of this drone, the URDF's where the field is ``None``."""
@@ -111,16 +143,37 @@ class TetherParams(_Model):
     drone and the rover's wheel contacts are the only constraints the iterative solver has left.
     """
 
-    length: PositiveFloat = 5.0
-    stiffness: PositiveFloat = 20.0
-    damping: NonNegFloat = 1.0
-    segments: Annotated[int, Field(ge=1, le=MAX_SEGMENTS)] = 5
-    mass_per_metre: PositiveFloat = 0.001  # kg/m: 5 g over 5 m, near the paper's mass-less tether
-    drag_coefficient: NonNegFloat = 1.2  # C_d of the links' cross-flow drag (a cylinder); 0 = off
-    diameter: PositiveFloat = 0.003  # m, for the drag area
-    solver_iterations: Annotated[int, Field(ge=1, le=1000)] = 10
+    length: PositiveFloat = Field(
+        5.0,
+        description=(
+            "Unstretched length l [m]; with a [winch], the reference length l_ref of stiffness "
+            "and damping"
+        ),
+    )
+    stiffness: PositiveFloat = Field(
+        20.0, description="Stiffness K of the Kelvin-Voigt element at length [N/m]; the paper's 20"
+    )
+    damping: NonNegFloat = Field(
+        1.0, description="Damping C of the Kelvin-Voigt element at length [N s/m]; the paper's 1"
+    )
+    segments: Annotated[int, Field(ge=1, le=MAX_SEGMENTS)] = Field(
+        5, description="Rigid links of the chain [-] (1 to 40: one PyBullet multibody)"
+    )
+    mass_per_metre: PositiveFloat = Field(
+        0.001, description="Mass per metre [kg/m]: 5 g over 5 m, near the paper's mass-less tether"
+    )
+    drag_coefficient: NonNegFloat = Field(
+        1.2,
+        description="Cross-flow drag coefficient C_d of the links, as a cylinder [-]; 0: no drag",
+    )
+    diameter: PositiveFloat = Field(0.003, description="Diameter, for the drag area [m]")
+    solver_iterations: Annotated[int, Field(ge=1, le=1000)] = Field(
+        10, description="Iterations of PyBullet's constraint solver per step [-]"
+    )
     #: N, the rated load: above it the tether parts (``tetherkite.sim.winch``); None: never
-    breaking_load: PositiveFloat | None = None
+    breaking_load: PositiveFloat | None = Field(
+        None, description="Rated load: above it the tether parts at the rover end [N]; unset: never"
+    )
 
     def stiffness_at(self, length: float) -> float:
         """K(l) = K l_ref / l [N/m]: a rope's EA / l, the paper's K at l_ref = ``length``."""
@@ -134,8 +187,10 @@ class TetherParams(_Model):
 class WinchWaypoint(_Model):
     """One point of a scripted length schedule: the length [m] wanted at time t [s]."""
 
-    t: NonNegFloat
-    length: PositiveFloat
+    t: NonNegFloat = Field(description="Time at which the line is to be at length [s]")
+    length: PositiveFloat = Field(
+        description="Length out wanted at t [m], within [min_length, max_length]"
+    )
 
 
 class WinchParams(_Model):
@@ -154,13 +209,27 @@ class WinchParams(_Model):
     (MAV_CMD_DO_WINCH); the physics never reads it.
     """
 
-    initial_length: PositiveFloat = 5.0
-    min_length: PositiveFloat = 1.0
-    max_length: PositiveFloat = 10.0
-    max_speed: PositiveFloat = 0.5
-    max_acceleration: PositiveFloat = 1.0
-    torque_limit: PositiveFloat = 1.0
-    drum_radius: PositiveFloat = 0.05
+    initial_length: PositiveFloat = Field(
+        5.0, description="Unstretched length out at the start [m]"
+    )
+    min_length: PositiveFloat = Field(
+        1.0, description="Shortest length out: the drum stops there [m]"
+    )
+    max_length: PositiveFloat = Field(
+        10.0, description="Longest length out: the drum stops there [m]"
+    )
+    max_speed: PositiveFloat = Field(0.5, description="Largest line speed of the motor [m/s]")
+    max_acceleration: PositiveFloat = Field(
+        1.0, description="Largest change of the line speed [m/s^2]"
+    )
+    torque_limit: PositiveFloat = Field(
+        1.0,
+        description=(
+            "Largest torque the motor holds [N m]; a tension above torque_limit / drum_radius "
+            "back-drives it"
+        ),
+    )
+    drum_radius: PositiveFloat = Field(0.05, description="Radius of the drum [m]")
     schedule: tuple[WinchWaypoint, ...] = ()
 
     @model_validator(mode="after")
@@ -197,19 +266,31 @@ class WinchParams(_Model):
 class LoadCellParams(_Model):
     """3-axis load cell at the rover's anchor (an HX711-class board: 10 or 80 Hz)."""
 
-    rate_hz: PositiveFloat = 80.0
-    noise_std: NonNegFloat = 0.0  # N, per axis, Gaussian
-    bias: Vec3 = (0.0, 0.0, 0.0)  # N
-    resolution: NonNegFloat = 0.0  # N, quantisation step; 0 = none
+    rate_hz: PositiveFloat = Field(
+        80.0, description="Sample rate of the load cell [Hz]; an HX711-class board gives 10 or 80"
+    )
+    noise_std: NonNegFloat = Field(
+        0.0, description="Standard deviation of the Gaussian noise per axis [N]"
+    )
+    bias: Vec3 = Field((0.0, 0.0, 0.0), description="Constant bias per axis, world frame [N]")
+    resolution: NonNegFloat = Field(0.0, description="Quantisation step [N]; 0: none")
 
 
 class _WindBase(_Model):
     """A wind event on the drone: a ``force`` [N, world] or an ``air_velocity`` [m/s, world]
     turned into force by the drag model 0.5 rho C_d A |v_rel| v_rel."""
 
-    t_start: NonNegFloat = 0.0
-    force: Vec3 | None = None
-    air_velocity: Vec3 | None = None
+    t_start: NonNegFloat = Field(0.0, description="Onset of the event [s]")
+    force: Vec3 | None = Field(
+        None, description="Force on the drone, world frame W [N]; give this or air_velocity"
+    )
+    air_velocity: Vec3 | None = Field(
+        None,
+        description=(
+            "Air velocity, world frame W, turned into force by the drag model 0.5 rho C_d A "
+            "|v_rel| v_rel [m/s]; give this or force"
+        ),
+    )
 
     @model_validator(mode="after")
     def _one_of(self):
@@ -225,29 +306,45 @@ class _WindBase(_Model):
 class ConstantWind(_WindBase):
     """The full value from ``t_start`` on (the paper's 6 N, 1 N wind from 4 s)."""
 
-    kind: Literal["constant"] = "constant"
+    kind: Literal["constant"] = Field(
+        "constant", description="Event kind: the full value from t_start on"
+    )
 
 
 class StepWind(_WindBase):
     """The full value from ``t_start`` for ``duration`` s (``None``: to the end)."""
 
-    kind: Literal["step"] = "step"
-    duration: PositiveFloat | None = None
+    kind: Literal["step"] = Field(
+        "step", description="Event kind: the full value from t_start for duration"
+    )
+    duration: PositiveFloat | None = Field(
+        None, description="How long the step lasts [s]; unset: to the end of the run"
+    )
 
 
 class RampWind(_WindBase):
     """Rises linearly from 0 at ``t_start`` to the value over ``duration`` s, then holds."""
 
-    kind: Literal["ramp"] = "ramp"
-    duration: PositiveFloat = 1.0
+    kind: Literal["ramp"] = Field(
+        "ramp", description="Event kind: a linear rise from 0, then the value held"
+    )
+    duration: PositiveFloat = Field(1.0, description="Rise time from 0 to the full value [s]")
 
 
 class OneMinusCosineWind(_WindBase):
     """MIL-F-8785C discrete gust v = V_m/2 (1 - cos(pi x / d_m)), 0 <= x <= 2 d_m, expressed
     over time: peak V_m at ``t_start + duration / 2``, back to 0 at ``t_start + duration``."""
 
-    kind: Literal["one_minus_cosine"] = "one_minus_cosine"
-    duration: PositiveFloat = 1.0
+    kind: Literal["one_minus_cosine"] = Field(
+        "one_minus_cosine", description="Event kind: the MIL-F-8785C discrete gust V_m/2 (1 - cos)"
+    )
+    duration: PositiveFloat = Field(
+        1.0,
+        description=(
+            "Length of the gust: peak at t_start + duration / 2, back to 0 at t_start + "
+            "duration [s]"
+        ),
+    )
 
 
 class DrydenWind(_Model):
@@ -260,13 +357,33 @@ class DrydenWind(_Model):
     default |mean_air_velocity|, or W20 when there is no mean wind.
     """
 
-    kind: Literal["dryden"] = "dryden"
-    t_start: NonNegFloat = 0.0
-    intensity: Literal["light", "moderate", "severe"] | None = None
-    w20: PositiveFloat | None = None
-    altitude: Annotated[float, Field(gt=0, le=304.8, allow_inf_nan=False)] = 5.0
-    mean_air_velocity: Vec3 = (0.0, 0.0, 0.0)
-    airspeed: PositiveFloat | None = None
+    kind: Literal["dryden"] = Field(
+        "dryden", description="Event kind: MIL-F-8785C Dryden turbulence"
+    )
+    t_start: NonNegFloat = Field(0.0, description="Onset of the turbulence [s]")
+    intensity: Literal["light", "moderate", "severe"] | None = Field(
+        None,
+        description=(
+            "Wind speed at 20 ft, W20, by name: light, moderate, severe = 15, 30, 45 kt; give "
+            "this or w20"
+        ),
+    )
+    w20: PositiveFloat | None = Field(
+        None, description="Wind speed at 20 ft, W20 [m/s]; give this or intensity"
+    )
+    altitude: Annotated[float, Field(gt=0, le=304.8, allow_inf_nan=False)] = Field(
+        5.0, description="Altitude h of the turbulence's scales [m], at most 1000 ft"
+    )
+    mean_air_velocity: Vec3 = Field(
+        (0.0, 0.0, 0.0), description="Mean wind the turbulence rides on, world frame W [m/s]"
+    )
+    airspeed: PositiveFloat | None = Field(
+        None,
+        description=(
+            "Speed V that turns the scale lengths into times (Taylor's frozen field) [m/s]; "
+            "unset: |mean_air_velocity|, or W20 without a mean wind"
+        ),
+    )
 
     @model_validator(mode="after")
     def _intensity(self):
@@ -298,10 +415,18 @@ class WorldParams(_Model):
     winch: WinchParams | None = None
     loadcell: LoadCellParams = LoadCellParams()
     wind: list[WindEvent] = []
-    rover_start: Vec3 = (0.0, 0.0, 0.0)  # x, y [m], yaw [rad]
+    rover_start: Vec3 = Field(
+        (0.0, 0.0, 0.0), description="Rover start pose x, y, yaw in the world frame W [m, m, rad]"
+    )
     # drone centre of mass [m]; None: the paper's equilibrium geometry (Eq. 4-6) for T_eq = 4 N
     # at alpha_eq = 70 deg, the tether stretched to l + T_eq / K, the drone along +X_W.
-    drone_start: Vec3 | None = None
+    drone_start: Vec3 | None = Field(
+        None,
+        description=(
+            "Drone start position (centre of mass) in the world frame W [m]; unset: the "
+            "equilibrium on the taut tether (Eq. 4-6)"
+        ),
+    )
 
     def initial_tether_length(self) -> float:
         """The unstretched length out at the start [m]: ``winch.initial_length``, or

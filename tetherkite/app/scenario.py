@@ -60,10 +60,26 @@ class WorldSection(_Strict):
     about which both vehicles report global positions (PX4's MapProjection,
     tetherkite.common.geodesy)."""
 
-    physics_hz: float = Field(240.0, gt=0)
-    gravity: float = Field(9.81, gt=0)
-    air_density: float = Field(1.225, gt=0)  # kg/m^3, rho of the wind drag model
-    origin: tuple[float, float, float] = PX4_SITL_HOME
+    physics_hz: float = Field(
+        240.0,
+        gt=0,
+        description="Physics step rate of the world [Hz]; the paper's PyBullet default 240",
+    )
+    gravity: float = Field(
+        9.81,
+        gt=0,
+        description="Gravitational acceleration g, for the world and for Eq. 6-8 [m/s^2]",
+    )
+    air_density: float = Field(
+        1.225, gt=0, description="Air density rho of the wind drag model [kg/m^3]"
+    )
+    origin: tuple[float, float, float] = Field(
+        PX4_SITL_HOME,
+        description=(
+            "Latitude, longitude, altitude of the world's (0, 0, 0) [deg, deg, m AMSL]; PX4 "
+            "SITL's home by default"
+        ),
+    )
 
     @model_validator(mode="after")
     def _origin_on_earth(self) -> WorldSection:
@@ -81,8 +97,20 @@ class Rates(_Strict):
     1, from t_k+1, as over a real offboard link: the simulator steps [t_k, t_k+1] while the
     client computes tick k (docs/interfaces.md, "Lockstep protocol")."""
 
-    control_hz: float = Field(50.0, gt=0, le=1000)
-    client_latency_ticks: int = Field(0, ge=0, le=1, strict=True)
+    control_hz: float = Field(
+        50.0, gt=0, le=1000, description="Control rate R: tick k is at t_k = k / R [Hz]"
+    )
+    client_latency_ticks: int = Field(
+        0,
+        ge=0,
+        le=1,
+        strict=True,
+        description=(
+            "Ticks between a setpoint's tick and the physics it acts on [-]: 0, from t_k (the "
+            "simulator waits for it); 1, from t_k+1 (the pipelined lockstep, as over a real "
+            "offboard link)"
+        ),
+    )
 
 
 class Faults(_Strict):
@@ -92,7 +120,14 @@ class Faults(_Strict):
     would; the vehicles' offboard-loss failsafe (PX4 COM_OF_LOSS_T) must then act.
     """
 
-    mission_stop_at: float | None = Field(None, gt=0)
+    mission_stop_at: float | None = Field(
+        None,
+        gt=0,
+        description=(
+            "Sim time at which the ground client stops sending, as a dead client would [s]; "
+            "unset: never"
+        ),
+    )
 
 
 Band = tuple[float, float]
@@ -106,24 +141,78 @@ class Expect(_Strict):
     the whole run, or up to ``faults.mission_stop_at`` when the client is made to stop.
     """
 
-    settle_time: float | None = Field(None, ge=0)
-    settle_margin: float = Field(2.0, ge=0)
-    rover_goal_error_max: float | None = Field(None, gt=0)  # m, at the end, to path.goal
+    settle_time: float | None = Field(
+        None,
+        ge=0,
+        description=(
+            "Start of the settled window [s]; unset: settle_margin after the rover last moved "
+            "faster than 0.05 m/s"
+        ),
+    )
+    settle_margin: float = Field(
+        2.0, ge=0, description="Time after the rover stops before the settled window starts [s]"
+    )
+    rover_goal_error_max: float | None = Field(
+        None, gt=0, description="Largest distance of the rover from path.goal at the end [m]"
+    )
     # relative errors of the drone's offset from the rover against the equilibrium geometry
     # (Eq. 4-6 with the elastic stretch T_eq / K): horizontal (l + T/K) cos(alpha), vertical sin.
-    drone_distance_rel_error_max: float | None = Field(None, gt=0)
-    drone_height_rel_error_max: float | None = Field(None, gt=0)
-    tension_band: Band | None = None  # N, |T| while settled
-    tether_angle_band_deg: Band | None = None  # deg, alpha while settled
-    tension_max: float | None = Field(None, gt=0)  # N, worst |T| over the whole run
-    drone_min_height: float | None = None  # m, lowest drone z during flight
-    no_ground_contact: bool | None = None  # the drone never touches the ground during flight
-    follow_distance_max: float | None = Field(None, gt=0)  # m, horizontal drone-rover, settled
-    wind_estimate_error_max: float | None = Field(None, gt=0)  # N, |F_w_hat - F_w| (x, y)
-    wind_estimate_window: Band | None = None  # s, [from, to] where the estimate is judged
-    failsafe_within: float | None = Field(None, gt=0)  # s from mission_stop_at to leaving OFFBOARD
-    touchdown_speed_max: float | None = Field(None, gt=0)  # m/s, vertical speed at touchdown
-    tether_breaks: bool | None = None  # the tether parts (tether.breaking_load) / holds
+    drone_distance_rel_error_max: float | None = Field(
+        None,
+        gt=0,
+        description=(
+            "Largest relative error of the drone's horizontal offset from the rover against (l "
+            "+ T_eq / K) cos(alpha_eq), settled [-]"
+        ),
+    )
+    drone_height_rel_error_max: float | None = Field(
+        None,
+        gt=0,
+        description=(
+            "Largest relative error of the drone's height above the rover's anchor against (l "
+            "+ T_eq / K) sin(alpha_eq), settled [-]"
+        ),
+    )
+    tension_band: Band | None = Field(
+        None, description="Band [low, high] the tether tension |T| stays in while settled [N]"
+    )
+    tether_angle_band_deg: Band | None = Field(
+        None, description="Band [low, high] the tether angle alpha stays in while settled [deg]"
+    )
+    tension_max: float | None = Field(
+        None, gt=0, description="Worst tether tension |T| over the whole run [N]"
+    )
+    drone_min_height: float | None = Field(
+        None, description="Lowest height of the drone during the flight [m]"
+    )
+    no_ground_contact: bool | None = Field(
+        None, description="true: the drone never touches the ground during the flight"
+    )
+    follow_distance_max: float | None = Field(
+        None, gt=0, description="Largest horizontal drone-rover distance while settled [m]"
+    )
+    wind_estimate_error_max: float | None = Field(
+        None,
+        gt=0,
+        description=(
+            "Largest error |F_w_hat - F_w| of the wind-force estimate in x and y within "
+            "wind_estimate_window [N]"
+        ),
+    )
+    wind_estimate_window: Band | None = Field(
+        None, description="Window [from, to] in which the wind estimate is judged [s]"
+    )
+    failsafe_within: float | None = Field(
+        None,
+        gt=0,
+        description="Longest time from faults.mission_stop_at until the drone leaves OFFBOARD [s]",
+    )
+    touchdown_speed_max: float | None = Field(
+        None, gt=0, description="Largest vertical speed of the drone at touchdown [m/s]"
+    )
+    tether_breaks: bool | None = Field(
+        None, description="true: the tether must part (tether.breaking_load); false: it must hold"
+    )
 
     @model_validator(mode="after")
     def _bands_ordered(self) -> Expect:
@@ -152,10 +241,23 @@ class _File(_Strict):
     """The top level of a scenario file. Tables owned by other layers are kept raw here and
     validated by their own models in ``load_scenario``."""
 
-    name: str | None = Field(None, min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
-    description: str = ""
-    duration: float = Field(gt=0, le=MAX_DURATION_S)
-    seed: int = Field(0, ge=0, lt=2**32)
+    name: str | None = Field(
+        None,
+        min_length=1,
+        pattern=r"^[A-Za-z0-9_.\-]+$",
+        description=(
+            "Name of the scenario, used in run folders and reports; default: the file's stem"
+        ),
+    )
+    description: str = Field(
+        "", description="One line on what the scenario shows (tetherkite scenarios lists it)"
+    )
+    duration: float = Field(
+        gt=0, le=MAX_DURATION_S, description="Sim time the run lasts [s]; at most a week"
+    )
+    seed: int = Field(
+        0, ge=0, lt=2**32, description="Seed of every random thing: turbulence, sensor noise [-]"
+    )
     world: WorldSection = WorldSection()
     rover: dict[str, Any] = {}
     drone: dict[str, Any] = {}
