@@ -19,14 +19,12 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from tetherkite.app.run.inprocess import run_in_process  # noqa: E402
-from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
-from tetherkite.autopilot import mavlink_rover, simulator, vehicle  # noqa: E402
-from tetherkite.mission import control_step, offboard, runlog, vehicles  # noqa: E402
-from tetherkite.sim import world  # noqa: E402
+from tetherkite.app.run.inprocess import run_in_process
+from tetherkite.app.scenario import load_scenario, scenario_path
+from tetherkite.autopilot import mavlink_rover, vehicle
+from tetherkite.harness import simulator
+from tetherkite.mission import control_step, offboard, runlog, vehicles
+from tetherkite.sim import world
 
 spent: dict[str, float] = defaultdict(float)
 _inner: list[float] = []
@@ -58,7 +56,7 @@ PARTS = [
     (mavlink_rover.RoverMavlink, "publish_due", "sim: telemetry building and packing"),
     (simulator.Simulator, "physics_step", "sim: firmware (the rest of a physics step)"),
     (simulator.Simulator, "poll", "sim: setpoints received and parsed"),
-    (simulator.Simulator, "_send_tick", "sim: tick markers, datagrams flushed"),
+    (simulator.Simulator, "send_tick", "sim: tick markers, datagrams flushed"),
     (simulator.Simulator, "_record_tick", "sim: truth recorder"),
     (vehicles.Vehicles, "pump", "client: telemetry received, parsed, folded in"),
     (control_step.ControlStep, "absorb", "client: Kalman filter"),

@@ -4,24 +4,9 @@ Real time (default): physics steps are paced to the wall clock; between steps th
 in ``select`` on every link, so a setpoint is read the moment it lands and used by the next
 physics step (latency <= one step + the processing).
 
-Lockstep (docs/interfaces.md, "Lockstep protocol"): control tick k has time t_k = k / R. The sim
-steps physics until t >= t_k, sends every telemetry message due (and the load-cell samples with
-their own times), and last, from each vehicle, SYSTEM_TIME with time_boot_ms = round(1000 t_k):
-the tick marker. It steps on once both vehicles' tick-k setpoints (time_boot_ms = tick time)
-have arrived, or after ``lockstep_timeout`` wall seconds (counted). A vehicle whose setpoint
-timed out is not waited for again until it sends a setpoint (any, even one for an earlier tick: a
-restarted client, or one catching up), so a client that died costs one timeout, not one per
-tick. Before any client has answered, the sim holds tick 0 and re-sends its telemetry every
-0.2 s of wall time. Commander timers run on sim time, so the same seed gives the
-same run however fast the machine.
-
-Pipelined lockstep (``client_latency_ticks = 1``, the scenario's ``[rates]``): the client's
-setpoint acts one tick late, as over a real offboard link, so both sides work at once. Once tick
-k's telemetry and markers have left, the sim steps [t_k, t_k+1] with the setpoint it has (tick
-k-1's) while the client computes tick k; it holds tick k+1's telemetry (markers last) until tick
-k's setpoints are in (or timed out), then sends it: tick k's setpoint acts from t_k+1. Tick 0 is
-the handshake of the unpipelined protocol (held and re-sent until a client answers), so tick 0's
-setpoint acts from t_0 to t_2.
+Lockstep: sim time advances one control tick at a time, as the client answers (the schedule,
+its time-outs and its pipelined variant: tetherkite.harness.lockstep); commander timers run on
+sim time, so the same seed gives the same run however fast the machine.
 """
 
 from __future__ import annotations
@@ -37,11 +22,9 @@ from tetherkite.autopilot.mavlink_rover import RoverMavlink
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.rover import RoverControl, RoverPhysics
 from tetherkite.common.geodesy import GeodeticOrigin
-from tetherkite.common.writer_process import can_fork, started
+from tetherkite.harness.lockstep import EPS, Lockstep, SocketWait
 from tetherkite.harness.truth import TruthRecorder
-from tetherkite.harness.truth_writer import TruthProcess
 
-TICK0_RESEND_S = 0.2
 # Real time: less far behind the wall clock [s] the steps due are caught up, farther the schedule
 # is rebased (counted). A soak beside a CI run measured a 0.45 s stall of the whole process: with
 # 0.25 s it cost the run 450 ms against the wall for good, caught up it costs ~0.1 s of CPU.
@@ -83,9 +66,8 @@ class Simulator:
     step that first used it) for the latency benchmark. ``origin`` is the geodetic point of
     the world's (0, 0, 0) (PX4 SITL's home by default), for both vehicles' global positions.
     ``network``: a :class:`tetherkite.common.transport.MemoryNetwork` puts every link in memory,
-    for a driver in the same process (tetherkite.app.run.inprocess) that calls
-    :meth:`start_lockstep`, :meth:`advance_tick`, :meth:`poll`, :meth:`waiting_for` and
-    :meth:`time_out` itself.
+    for a driver in the same process (tetherkite.app.run.inprocess) that runs ``schedule``
+    (:class:`tetherkite.harness.lockstep.Lockstep`) itself.
     """
 
     def __init__(
@@ -132,35 +114,19 @@ class Simulator:
         self.drone_mavlink = DroneMavlink(self.drone, drone_ports, **edge)
         self.rover_mavlink = RoverMavlink(self.rover, rover_ports, **edge)
         self.mavlink = (self.drone_mavlink, self.rover_mavlink)
-        # the truth recorded in a forked child where one may be (tetherkite.harness.truth_writer),
-        # in lockstep only: there it takes work off the loop, while a real-time sim is paced by
-        # the wall clock (and one running beside a test's thread lost a COMMAND_ACK now and then
-        # with the child, a cause not yet found: docs/faults.md)
-        self.truth: TruthProcess | TruthRecorder | None = None
-        if record_truth:
-            if self.lockstep and can_fork():
-                self.truth = started(
-                    lambda: TruthProcess(self.world),
-                    "sim: no truth writer process ({}): truth recorded inline",
-                )
-            if self.truth is None:
-                self.truth = TruthRecorder()
+        self.truth = TruthRecorder() if record_truth else None
         self.tick = 0
-        self.lockstep_timeouts = 0
+        self.schedule = Lockstep(self)
         self.steps = 0
         self.trace: list[tuple[int, float]] | None = [] if trace_setpoints else None
         self._traced_sp = None
-        # vehicles not waited for (0 drone, 1 rover) -> their last setpoint's time_boot_ms when
-        # they timed out: any other setpoint since means they are back
-        self._absent: dict[int, int | None] = {}
-        self._answered = False
         state = self.world.view()
         for v in self.vehicles:
             v.observe(state)
         #: the world after the last physics step (a StepView: its WorldState is ``full()``)
         self.state = state
-        # the sockets to wait on (none on a memory network: its driver never waits)
-        self._fds = [lk.sock for m in self.mavlink for lk in m.links if lk.sock is not None]
+        #: the sockets to wait on (none on a memory network: its driver never waits)
+        self.sockets = [lk.sock for m in self.mavlink for lk in m.links if lk.sock is not None]
 
     # -- addresses ----------------------------------------------------------------------
     def listening(self) -> dict[str, list[tuple[str, int, int]]]:
@@ -173,6 +139,11 @@ class Simulator:
     @property
     def t(self) -> float:
         return float(self.world.t)
+
+    @property
+    def lockstep_timeouts(self) -> int:
+        """Ticks whose setpoints timed out (tetherkite.harness.lockstep)."""
+        return self.schedule.timeouts
 
     # -- one physics step -----------------------------------------------------------------
     def poll(self, ready=None) -> int:
@@ -253,20 +224,20 @@ class Simulator:
         self.realtime_rebases = 0
         self.realtime_rebased_s = 0.0
         self.realtime_drift_s = 0.0
-        while not stop.is_set() and self.t < end - 1e-9:
+        while not stop.is_set() and self.t < end - EPS:
             deadline = wall0 + n * self.dt
             while True:
                 wait = deadline - time.monotonic()
                 if wait <= 0:
                     break
-                ready, _, _ = select.select(self._fds, [], [], wait)
+                ready, _, _ = select.select(self.sockets, [], [], wait)
                 if ready:
                     self.poll()
             self.poll()
-            k_before = int(math.floor(self.t * self.control_hz + 1e-9))
+            k_before = int(math.floor(self.t * self.control_hz + EPS))
             self.physics_step()
             n += 1
-            if int(math.floor(self.t * self.control_hz + 1e-9)) > k_before:
+            if int(math.floor(self.t * self.control_hz + EPS)) > k_before:
                 self._record_tick()
             lag = time.monotonic() - (wall0 + n * self.dt)
             if lag > REALTIME_REBASE_S:
@@ -278,7 +249,7 @@ class Simulator:
                 self._progress(start, t0, last)  # rtf over the whole run, rebases and all
         self.realtime_drift_s = time.monotonic() - start - (self.t - t0)
 
-    # -- lockstep, one part at a time (the UDP loop below and tetherkite.app.run.inprocess) ------
+    # -- lockstep: the parts tetherkite.harness.lockstep's schedule orders ------------------
     def start_lockstep(self) -> None:
         """What the vehicles say before tick 0: every stream due at t = 0."""
         for m in self.mavlink:
@@ -288,139 +259,42 @@ class Simulator:
         """Step physics to tick ``self.tick``'s time t_k, send that tick's telemetry with the
         markers last, record the truth; returns the tick's time_boot_ms."""
         self._step_to_tick()
-        tick_ms = self._send_tick()
-        # after the tick has left: the client computes meanwhile (same snapshot either way)
-        self._record_tick()
+        tick_ms = self.send_tick()
+        self._record_tick()  # the client computes meanwhile, in its own process
         return tick_ms
 
-    def _step_to_tick(self) -> None:
-        """Open tick ``self.tick``'s batch and step physics to its time t_k."""
-        t_k = self._tick_time(self.tick)
-        for m in self.mavlink:
-            m.begin_batch()  # the tick's telemetry leaves in one go, marker last
-        while self.t < t_k - 1e-9:
-            self.physics_step()
+    def step_ahead(self) -> None:
+        """Pipelined lockstep: on to tick k+1, step [t_k, t_k+1] with the setpoints in force and
+        record its truth, holding its telemetry (:meth:`send_tick`, once tick k's setpoints are
+        read). Recorded before those are read, as :meth:`advance_tick` records before the wait:
+        a command among them may change the mode the truth notes."""
+        self.tick += 1
+        self._step_to_tick()
+        self._record_tick()
 
-    def _send_tick(self) -> int:
-        """Send tick ``self.tick``'s markers, last, and its batch; returns its time_boot_ms."""
+    def send_tick(self) -> int:
+        """Send tick ``self.tick``'s batch, each vehicle's marker last; returns its
+        time_boot_ms."""
         t_k = self._tick_time(self.tick)
         for m in self.mavlink:
             m.tick_marker(t_k)
             m.flush()
         return int(round(1000.0 * t_k))
 
-    def step_ahead(self) -> None:
-        """Pipelined lockstep: on to the next tick k+1 and step [t_k, t_k+1] with the setpoints
-        in force, holding that tick's telemetry (sent by :meth:`send_tick` once tick k's
-        setpoints are read); the truth of t_k+1 is recorded before the client's tick-k commands
-        are read, as :meth:`advance_tick` records it before the wait."""
-        self.tick += 1
-        self._step_to_tick()
-        self._record_tick()
-
-    def send_tick(self) -> int:
-        """Pipelined lockstep: send the tick :meth:`step_ahead` stepped to (markers last);
-        returns its time_boot_ms."""
-        return self._send_tick()
-
-    def waiting_for(self, tick_ms: int) -> set[int]:
-        """The present vehicles (0 drone, 1 rover) still waiting for their tick setpoint. An
-        absent one that has sent any setpoint since it timed out is present again: a restarted
-        client, or one catching up (its setpoint for an earlier tick), is then waited for from
-        this tick on, which brings it back into step; waiting only for this tick's setpoint
-        would leave a client one tick behind a sim that no longer waits, for good."""
-        got = set()
-        for i, m in enumerate(self.mavlink):
-            sp = m.last_setpoint_ms
-            if sp == tick_ms:
-                got.add(i)
-                self._answered = True
-            if i in self._absent and sp != self._absent[i]:
-                del self._absent[i]
-        return {0, 1} - got - self._absent.keys()
-
-    def time_out(self, tick_ms: int, waiting: set[int]) -> None:
-        """The vehicles in ``waiting`` got no tick setpoint: counted, reported, and not waited
-        for again until they send one."""
-        self.lockstep_timeouts += 1
-        for i in waiting:
-            self._absent[i] = self.mavlink[i].last_setpoint_ms
-        for i in waiting:
-            self.mavlink[i].statustext(f"Lockstep: tick {tick_ms} ms timed out", 4)
+    def _step_to_tick(self) -> None:
+        """Open tick ``self.tick``'s batch and step physics to its time t_k."""
+        t_k = self._tick_time(self.tick)
+        for m in self.mavlink:
+            m.begin_batch()  # the tick's telemetry leaves in one go, marker last
+        while self.t < t_k - EPS:
+            self.physics_step()
 
     def _run_lockstep(self, end: float, stop: threading.Event, progress: bool) -> None:
         wall0, t0 = time.monotonic(), self.t
         last = [wall0]
-        self.start_lockstep()
-        if self.client_latency_ticks:
-            self._run_pipelined(end, stop, progress, wall0, t0, last)
-            return
-        while not stop.is_set():
-            tick_ms = self.advance_tick()
-            if self.t >= end - 1e-9:
-                break
-            self._wait_setpoints(tick_ms, stop)
-            self.tick += 1
+        for _ in self.schedule.ticks(end, SocketWait(self.schedule, stop), stop):
             if progress:
                 self._progress(wall0, t0, last)
-
-    def _run_pipelined(
-        self,
-        end: float,
-        stop: threading.Event,
-        progress: bool,
-        wall0: float,
-        t0: float,
-        last: list[float],
-    ) -> None:
-        """Pipelined lockstep (the module's docstring): tick k+1's physics overlaps the client's
-        tick k."""
-        tick_ms = self.advance_tick()  # tick 0
-        if self.t >= end - 1e-9:
-            return
-        self._wait_setpoints(tick_ms, stop)  # the handshake: held, re-sent until a client answers
-        while not stop.is_set():
-            self.step_ahead()  # the client computes tick_ms meanwhile, in its own process
-            self._wait_setpoints(tick_ms, stop)  # (after the handshake: already in)
-            tick_ms = self.send_tick()
-            if self.t >= end - 1e-9:
-                break
-            if progress:
-                self._progress(wall0, t0, last)
-
-    def _wait_setpoints(self, tick_ms: int, stop: threading.Event) -> None:
-        """Block until every present vehicle has sent its tick setpoint, or the timeout.
-
-        Only sockets ``select`` reports readable are read: a tick costs one wake-up and the
-        reads that return data, not an empty read per link per pass."""
-        timeout = self.params.lockstep_timeout
-        started = time.monotonic()
-        resend = started + TICK0_RESEND_S
-        fds = self._fds
-        ready = select.select(fds, [], [], 0.0)[0]
-        while not stop.is_set():
-            if ready:
-                self.poll(ready)
-            waiting = self.waiting_for(tick_ms)
-            if not waiting:
-                return
-            now = time.monotonic()
-            if not self._answered:
-                # nobody has spoken yet: hold tick 0 and keep announcing it
-                if now >= resend:
-                    for m in self.mavlink:
-                        for name in m.streamed:
-                            msg = m.build(name)
-                            if msg is not None and name != "SYSTEM_TIME":
-                                m.send(msg)
-                        m.tick_marker(m.now)
-                    resend = now + TICK0_RESEND_S
-                ready = select.select(fds, [], [], max(0.0, min(resend - now, 0.05)))[0]
-                continue
-            if now - started >= timeout:
-                self.time_out(tick_ms, waiting)
-                return
-            ready = select.select(fds, [], [], min(timeout - (now - started), 0.05))[0]
 
     def close(self) -> None:
         """The links, the world and the truth recorder (what was not saved is gone)."""

@@ -1,37 +1,30 @@
 """The ground truth of a run, streamed to disk: WorldState at each control tick -> truth.npz.
 
 A sim left running for hours must not hold its truth in memory. :class:`TruthRecorder` keeps at
-most ``chunk_ticks`` snapshots (a WorldState is immutable and owns its arrays, so a tick costs one
-append); every ``chunk_ticks`` ticks each array's rows are appended, C order, to a raw file of
-its own in a spool folder (beside the target when :meth:`TruthRecorder.spool_beside` names it).
-:meth:`TruthRecorder.save` writes truth.npz from those files a block at a time, exactly as
-``np.savez_compressed(path, **arrays)`` of the whole run would (same names, order, dtypes,
-shapes and bytes), to a temporary file renamed over the target when complete: a crash leaves the
-previous file or none, never half of one. When the run's tick count is known ahead
-(:meth:`TruthRecorder.expect`: a lockstep run's), each member is compressed as its rows are
-spooled, by the same compressor on the same bytes (a deflate stream does not depend on how its
-input is split), and ``save`` only writes them out; where the recorder runs in a writer process
-(``tetherkite.harness.truth_writer``) that compressing is on the other core, during the run.
+most ``chunk_ticks`` snapshots; every ``chunk_ticks`` ticks each array's rows are appended, C
+order, to a raw file of its own in a spool folder (beside the target when
+:meth:`TruthRecorder.spool_beside` names it). :meth:`TruthRecorder.save` writes truth.npz with
+``np.savez_compressed`` from those files, memory-mapped (numpy writes a member a block at a
+time), to a temporary file renamed over the target when complete: a crash leaves the previous
+file or none, never half of one.
 
 Arrays: one per WorldState field, named as the field, in field order, then ``drone_mode``
 (PX4 main mode) and ``armed``. A dataclass-valued field (``loadcell``: a LoadCellSample or None)
 is flattened to ``<field>_<subfield>`` float64 arrays, NaN rows where the value is None. Such a
 field that is None at every tick is not written at all (a scenario without that device keeps
 the truth.npz it had), except those in :data:`ALWAYS_WRITTEN` (the load cell: always in
-truth.npz, with the row shapes given there).
+truth.npz, with the row shapes given there). A column whose values widen during the run (an
+int, later a float) is stored as the wider type throughout, as ``np.asarray`` of the whole run
+would.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import io
-import operator
 import os
 import shutil
 import tempfile
 import weakref
-import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +32,6 @@ import numpy as np
 #: Ticks kept in memory between two appends to the spool (2 s at 50 Hz: about 300 kB of
 #: WorldStates for paper-fuzzy's 20-link tether)
 CHUNK_TICKS = 100
-#: Rows copied at a time when truth.npz is assembled (memory use of ``save``).
-SAVE_BLOCK_ROWS = 4096
 #: Dataclass-valued fields written even when None throughout: field -> subfield -> row shape.
 ALWAYS_WRITTEN: dict[str, dict[str, tuple[int, ...]]] = {"loadcell": {"t": (), "force": (3,)}}
 #: Columns after the WorldState fields
@@ -51,73 +42,15 @@ class TruthError(ValueError):
     """A WorldState that cannot be recorded as arrays (the message names the field)."""
 
 
-def _npy_header(dtype: np.dtype, shape: tuple[int, ...]) -> bytes:
-    """The .npy header ``np.savez`` writes for an array of ``dtype`` and ``shape``."""
-    out = io.BytesIO()
-    header = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": shape}
-    np.lib.format.write_array_header_1_0(out, header)
-    return out.getvalue()
-
-
-class _DeflateAhead:
-    """A column's truth.npz member compressed as its rows come (for ``expected`` rows in all):
-    the raw deflate stream zipfile makes of the member (its compressor, fed the same bytes: the
-    stream does not depend on how they are split), kept in a file beside the column's."""
-
-    def __init__(self, path: Path, dtype: np.dtype, row_shape: tuple[int, ...], expected: int):
-        self.expected = expected
-        self.path = path
-        self.file = open(path, "wb")  # noqa: SIM115 - closed in close()
-        # what zipfile compresses a ZIP_DEFLATED member with (its _get_compressor, no level)
-        self._z = zlib.compressobj(zlib.Z_DEFAULT_COMPRESSION, zlib.DEFLATED, -15)
-        self.feed(_npy_header(dtype, (expected, *row_shape)))
-
-    def feed(self, data: bytes) -> None:
-        self.file.write(self._z.compress(data))
-
-    def finish(self) -> None:
-        self.file.write(self._z.flush())
-        self.file.close()
-
-    def close(self) -> None:
-        self.file.close()
-
-
-class _Precompressed:
-    """Stands in for a zipfile member's compressor: hands out the stream deflated ahead, as much
-    at each write as the write's raw bytes (the stream is shorter), the rest at the end."""
-
-    def __init__(self, path: Path):
-        self._file = open(path, "rb")  # noqa: SIM115 - closed in flush()
-
-    def compress(self, data) -> bytes:
-        return self._file.read(len(data))
-
-    def flush(self) -> bytes:
-        rest = self._file.read()
-        self._file.close()
-        return rest
-
-
 class _Column:
-    """One array of truth.npz being grown: its dtype, row shape, rows and spool file (and, with
-    ``expected`` rows, its member deflated ahead)."""
+    """One array of truth.npz being grown: its dtype, row shape, row count and spool file."""
 
-    def __init__(
-        self,
-        path: Path,
-        dtype: np.dtype,
-        row_shape: tuple[int, ...],
-        expected: int | None = None,
-    ):
+    def __init__(self, path: Path, dtype: np.dtype, row_shape: tuple[int, ...]):
         self.path = path
         self.dtype = np.dtype(dtype)
         self.row_shape = tuple(row_shape)
         self.rows = 0
         self.file = open(path, "ab")  # noqa: SIM115 - open for the whole run, closed in close()
-        self.ahead: _DeflateAhead | None = None
-        if expected is not None:
-            self.ahead = _DeflateAhead(path.with_suffix(".z"), self.dtype, self.row_shape, expected)
 
     def append(self, block: np.ndarray, name: str) -> None:
         if tuple(block.shape[1:]) != self.row_shape:
@@ -125,58 +58,29 @@ class _Column:
                 f"truth: field {name}: expected rows of shape {self.row_shape}, "
                 f"got {tuple(block.shape[1:])}"
             )
-        if block.dtype != self.dtype:
-            wider = np.result_type(self.dtype, block.dtype)
-            if wider != self.dtype:
-                self._promote(wider)
-            block = block.astype(self.dtype)
-        data = np.ascontiguousarray(block).tobytes()
-        self.file.write(data)
+        wider = np.result_type(self.dtype, block.dtype)
+        if wider != self.dtype:
+            self._promote(wider)
+        self.file.write(np.ascontiguousarray(block, dtype=self.dtype).tobytes())
         self.rows += len(block)
-        if self.ahead is not None:
-            if self.rows > self.ahead.expected:  # more rows than foreseen: deflated at save
-                self._drop_ahead()
-            else:
-                self.ahead.feed(data)
-
-    def _drop_ahead(self) -> None:
-        if self.ahead is not None:
-            self.ahead.close()
-            self.ahead.path.unlink(missing_ok=True)
-            self.ahead = None
-
-    def precompressed(self) -> _Precompressed | None:
-        """The member's stream deflated ahead, if it holds every row (else None)."""
-        ahead = self.ahead
-        if ahead is None or self.rows != ahead.expected:
-            return None
-        ahead.finish()
-        self.ahead = None
-        return _Precompressed(ahead.path)
 
     def _promote(self, dtype: np.dtype) -> None:
-        """Rewrite the rows so far as ``dtype`` (np.asarray of all rows would have promoted)."""
-        self._drop_ahead()  # its header and bytes were of the narrower type
-        old, new = self.read(), self.path.with_suffix(".promoted")  # read() flushes: still open
+        """Rewrite the rows so far as ``dtype``."""
+        old = np.array(self.mapped())
         self.file.close()
-        new.write_bytes(old.astype(dtype).tobytes())
-        os.replace(new, self.path)
+        self.path.write_bytes(old.astype(dtype).tobytes())
         self.dtype = np.dtype(dtype)
         self.file = open(self.path, "ab")  # noqa: SIM115
 
-    def read(self, start: int = 0, count: int | None = None) -> np.ndarray:
+    def mapped(self) -> np.ndarray:
+        """Every row so far, memory-mapped from the spool file."""
         self.file.flush()
-        per_row = int(np.prod(self.row_shape, dtype=np.int64)) * self.dtype.itemsize
-        count = self.rows - start if count is None else count
-        with open(self.path, "rb") as f:
-            f.seek(start * per_row)
-            data = np.fromfile(f, dtype=self.dtype, count=count * (per_row // self.dtype.itemsize))
-        return data.reshape((count, *self.row_shape))
+        if self.rows == 0:
+            return np.empty((0, *self.row_shape), self.dtype)
+        return np.memmap(self.path, self.dtype, "r", shape=(self.rows, *self.row_shape))
 
     def close(self) -> None:
         self.file.close()
-        if self.ahead is not None:
-            self.ahead.close()
 
 
 class TruthRecorder:
@@ -195,7 +99,6 @@ class TruthRecorder:
         self._pending: list[tuple] = []
         self._columns: dict[str, _Column] = {}
         self._fields: tuple[str, ...] | None = None
-        self._getter = None  # attrgetter of self._fields
         # dataclass-valued fields: field -> [(subfield, row shape)], once known
         self._subfields: dict[str, list[tuple[str, tuple[int, ...]]]] = {
             k: list(v.items()) for k, v in ALWAYS_WRITTEN.items()
@@ -203,9 +106,6 @@ class TruthRecorder:
         self._leading_none: dict[str, int] = {}  # rows of None before the subfields were known
         self._plain: set[str] = set()
         self.ticks = 0
-        self._expected: int | None = None
-        #: members the last ``save`` wrote from their streams compressed during the run
-        self.saved_ahead = 0
         self._finalizer = None
 
     # -- recording --------------------------------------------------------------------------
@@ -214,13 +114,6 @@ class TruthRecorder:
         Takes effect if nothing has been spooled yet."""
         if self._dir is None:
             self._spool_parent = Path(target).resolve().parent
-
-    def expect(self, ticks: int) -> None:
-        """The run will record ``ticks`` ticks (a lockstep run's count, known ahead): each array
-        is then compressed as its rows come, and ``save`` only writes the file (if the count
-        was right; else it compresses as it would have). Takes effect before the first spool."""
-        if not self._columns and ticks > 0:
-            self._expected = int(ticks)
 
     def add_view(self, view, drone_mode: int, armed: bool) -> None:
         """The truth of the step ``view`` (a ``StepView``) shows: its full WorldState."""
@@ -237,19 +130,11 @@ class TruthRecorder:
         pending, self._pending = self._pending, []
         if not pending:
             return
-        if self._fields is None:
-            self._fields = tuple(f.name for f in dataclasses.fields(pending[0][0]))
-            self._getter = operator.attrgetter(*self._fields)
         states, modes, armed = zip(*pending, strict=True)
-        getter = self._getter
-        if len(self._fields) == 1:  # attrgetter of one name gives the value, not a 1-tuple
-            columns = [list(map(getter, states))]
-        else:
-            # one C call per tick for all fields, transposed in C: not a getattr per field and
-            # tick in Python
-            columns = zip(*map(getter, states), strict=True)
-        for name, values in zip(self._fields, columns, strict=True):
-            self._flush_field(name, list(values))
+        if self._fields is None:
+            self._fields = tuple(f.name for f in dataclasses.fields(states[0]))
+        for name in self._fields:
+            self._flush_field(name, [getattr(s, name) for s in states])
         self._append("drone_mode", np.asarray(modes))
         self._append("armed", np.asarray(armed))
 
@@ -260,8 +145,6 @@ class TruthRecorder:
             self._flush_dataclass(name, values)
             return
         self._plain.add(name)
-        # one conversion of the list: numpy stacks the tick's arrays (or numbers) as it would
-        # their np.asarray each (same dtype, shape and values)
         self._append(name, np.asarray(values))
 
     def _flush_dataclass(self, name: str, values: list) -> None:
@@ -281,14 +164,12 @@ class TruthRecorder:
         lead = self._leading_none.pop(name, 0)
         for sub, shape in subs:
             col = f"{name}_{sub}"
-            for start in range(0, lead, SAVE_BLOCK_ROWS):
-                # NaN rows for the ticks before the first sample, a block at a time
-                self._append(col, np.full((min(SAVE_BLOCK_ROWS, lead - start), *shape), np.nan))
+            if lead:  # NaN rows for the ticks before the first sample
+                self._append(col, np.full((lead, *shape), np.nan))
             rows = []
-            nan_row = np.full(shape, np.nan)  # one for every None tick: np.asarray copies it
             for v in values:
                 if v is None:
-                    rows.append(nan_row)
+                    rows.append(np.full(shape, np.nan))
                     continue
                 try:
                     rows.append(np.asarray(getattr(v, sub), dtype=float))
@@ -299,12 +180,8 @@ class TruthRecorder:
     def _append(self, name: str, block: np.ndarray) -> None:
         col = self._columns.get(name)
         if col is None:
-            col = self._columns[name] = _Column(
-                self._spool() / f"{len(self._columns):03d}.bin",
-                block.dtype,
-                block.shape[1:],
-                self._expected,
-            )
+            path = self._spool() / f"{len(self._columns):03d}.bin"
+            col = self._columns[name] = _Column(path, block.dtype, block.shape[1:])
         col.append(block, name)
 
     def _spool(self) -> Path:
@@ -330,7 +207,7 @@ class TruthRecorder:
     def arrays(self) -> dict[str, np.ndarray]:
         """Every array recorded so far, read back into memory."""
         self.flush()
-        return {n: self._columns[n].read() for n in self.names()}
+        return {n: np.array(self._columns[n].mapped()) for n in self.names()}
 
     @property
     def rows(self) -> dict[str, np.ndarray]:
@@ -339,45 +216,20 @@ class TruthRecorder:
 
     # -- truth.npz --------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
-        """truth.npz at ``path``: the bytes ``np.savez_compressed(path, **self.arrays())`` would
-        write, assembled a block of rows at a time, then renamed into place."""
+        """truth.npz at ``path``: ``np.savez_compressed`` of every array, renamed into place."""
         self.flush()
-        self.saved_ahead = 0
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        tmp = path.with_name(f".{path.name}.tmp")
         try:
-            with os.fdopen(fd, "wb") as raw:
-                # np.savez_compressed's own settings (numpy/lib/_npyio_impl.py, _savez)
-                with zipfile.ZipFile(raw, "w", zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
-                    for name in self.names():
-                        self._write_member(zf, name)
-                raw.flush()
-                os.fsync(raw.fileno())
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)  # as a plain open() would (mkstemp makes it 0600)
+            with open(tmp, "wb") as f:
+                np.savez_compressed(f, **{n: self._columns[n].mapped() for n in self.names()})
+                f.flush()
+                os.fsync(f.fileno())
             os.replace(tmp, path)
         except BaseException:
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
             raise
-
-    def _write_member(self, zf: zipfile.ZipFile, name: str) -> None:
-        col = self._columns[name]
-        col.file.flush()
-        ahead = col.precompressed()
-        with zf.open(name + ".npy", "w", force_zip64=True) as fid:
-            if ahead is not None and hasattr(fid, "_compressor"):
-                # the member's stream compressed during the run: zipfile still reads every byte
-                # (its CRC, its size) and writes its headers, only the compressing is done
-                fid._compressor = ahead
-                self.saved_ahead += 1
-            elif ahead is not None:
-                ahead.flush()  # a zipfile without that hook: compressed as always
-            fid.write(_npy_header(col.dtype, (col.rows, *col.row_shape)))
-            for start in range(0, col.rows, SAVE_BLOCK_ROWS):
-                n = min(SAVE_BLOCK_ROWS, col.rows - start)
-                fid.write(col.read(start, n).tobytes())
 
     def close(self) -> None:
         """Close the spool files and remove the spool folder."""

@@ -138,16 +138,17 @@ def test_a_timed_out_client_is_waited_for_again_once_it_sends_any_setpoint():
         record_truth=False,
     )  # fmt: skip
     drone, rover = sim.mavlink
+    schedule = sim.schedule
     try:
         drone.last_setpoint_ms = rover.last_setpoint_ms = 20
-        assert sim.waiting_for(40) == {0, 1}
-        sim.time_out(40, {0, 1})  # both clients gone: not waited for
-        assert sim.waiting_for(60) == set()
+        assert schedule.waiting_for(40) == {0, 1}
+        schedule.time_out(40, {0, 1})  # both clients gone: not waited for
+        assert schedule.waiting_for(60) == set() and sim.lockstep_timeouts == 1
         drone.last_setpoint_ms = 40  # the drone's client is back, a tick behind
-        assert sim.waiting_for(80) == {0}  # waited for at this tick; the rover's still gone
+        assert schedule.waiting_for(80) == {0}  # waited for at this tick; the rover's still gone
         drone.last_setpoint_ms = 80
-        assert sim.waiting_for(80) == set()
+        assert schedule.waiting_for(80) == set()
         rover.last_setpoint_ms = 80  # the rover's client back, in step at once
-        assert sim.waiting_for(80) == set() and sim.waiting_for(100) == {0, 1}
+        assert schedule.waiting_for(80) == set() and schedule.waiting_for(100) == {0, 1}
     finally:
         sim.close()

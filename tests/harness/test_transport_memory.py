@@ -1,4 +1,4 @@
-"""The in-memory transport (tetherkite.app.run.inprocess) flies exactly what the two UDP processes fly.
+"""The in-memory transport (tetherkite.app.run.inprocess) flies exactly what two UDP processes fly.
 
 Both are lockstep and deterministic, so the simulator's truth, the client's log and its
 explanations must be equal byte for byte: the memory network carries the same MAVLink 2 frames

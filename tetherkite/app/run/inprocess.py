@@ -8,18 +8,16 @@
 MAVLink 2 frame (batched into the same datagrams) through the same endpoint, parser and handlers;
 only the kernel, the two processes' wake-ups and the ``select`` calls go.
 
-One thread alternates the two sides as the lockstep protocol (docs/interfaces.md) orders them:
-the simulator steps to tick k and sends its telemetry, markers last; the client folds it in and
-runs tick k (commands, then one setpoint per vehicle); the simulator reads them and steps on.
-Nothing waits: a vehicle whose tick setpoint is missing after the client's turn (a client
-stopped by ``faults.mission_stop_at``) is timed out at once, where over UDP the simulator waits
-``lockstep_timeout`` wall seconds first. The run folder gets the files the two processes write:
-truth.npz, log.csv, explain.jsonl, telemetry.tlog, sim.stderr.txt and mission.stderr.txt.
-
-Pipelined lockstep (``[rates] client_latency_ticks = 1``) keeps its order here too: the
-simulator steps tick k+1's physics, holding its telemetry, before it reads the client's tick-k
-setpoints, so the run is the one two processes fly (the same truth.npz, log.csv, explain.jsonl),
-only not faster: in one thread nothing overlaps (``tetherkite run`` flies it over UDP).
+One thread runs the simulator's lockstep schedule (tetherkite.harness.lockstep, the one the
+simulator process runs over UDP) and gives the client its turn each time a tick's telemetry has
+left: the client folds it in and runs tick k (commands, then one setpoint per vehicle); the
+schedule then reads them and steps on. Nothing waits: a vehicle whose tick setpoint is missing
+after the client's turn (a client stopped by ``faults.mission_stop_at``) is timed out at once,
+where over UDP the simulator waits ``lockstep_timeout`` wall seconds first. Pipelined lockstep
+(``[rates] client_latency_ticks = 1``) keeps its order too, so the run is the one two processes
+fly (the same truth.npz, log.csv, explain.jsonl), only not faster: in one thread nothing
+overlaps. The run folder gets the files the two processes write: truth.npz, log.csv,
+explain.jsonl, telemetry.tlog, sim.stderr.txt and mission.stderr.txt.
 
 The ground client still reads its own tables of the scenario file
 (:func:`tetherkite.mission.scenario_reader.load_mission_config`), as ``tetherkite mission`` does;
@@ -31,7 +29,6 @@ from __future__ import annotations
 import atexit
 import contextlib
 import gc
-import math
 import time
 import traceback
 from collections.abc import Callable
@@ -127,46 +124,20 @@ def run_in_process(
                     client.close()
                 client = None
 
-        end = float(scenario.duration)
-        if sim.truth is not None:
-            # the ticks this loop records, to the first at or past the end: the truth writer
-            # then compresses truth.npz as they come (a count that comes out wrong only costs
-            # the compressing at the end, as without it)
-            sim.truth.expect(math.ceil((end - 1e-9) * scenario.rates.control_hz) + 1)
+        schedule = sim.schedule
         wall0 = last = time.monotonic()
         try:
             try:
-                sim.start_lockstep()
-                vehicles = mission.vehicles
-                pipelined = bool(sim.client_latency_ticks)
-                tick_ms = sim.advance_tick()
-                while True:
+                # the client's turn as each tick leaves; what it did not send is timed out
+                for _ in schedule.ticks(float(scenario.duration), wait=schedule.settle):
                     if client is not None:
                         try:
-                            vehicles.pump(0.0)
+                            client.vehicles.pump(0.0)
                             client.lockstep_tick()
                             if client.phase == "done":
                                 stop_client()  # its links close, as a client process exits
                         except Exception:  # noqa: BLE001 - a dead client: the sim flies on
                             client_failed()
-                    if sim.t >= end - 1e-9:
-                        break
-                    # pipelined: the next tick's physics before this tick's setpoints are read
-                    # (after tick 0, the handshake, which reads them first as over UDP)
-                    ahead = pipelined and sim.tick > 0
-                    if ahead:
-                        sim.step_ahead()
-                    sim.poll()
-                    waiting = sim.waiting_for(tick_ms)
-                    if waiting:
-                        sim.time_out(tick_ms, waiting)
-                    if not pipelined:
-                        sim.tick += 1
-                        tick_ms = sim.advance_tick()
-                    else:
-                        if not ahead:
-                            sim.step_ahead()
-                        tick_ms = sim.send_tick()
                     now = time.monotonic()
                     if now - last >= PROGRESS_EVERY_S:
                         last = now
@@ -186,9 +157,8 @@ def run_in_process(
                 f"invalid setpoints {sum(m.invalid_setpoints for m in sim.mavlink)}\n"
             )
             try:
-                if sim.truth is not None:
-                    sim.truth.save(run_dir / "truth.npz")
-            except Exception:  # noqa: BLE001 - no truth (its writer gone): the sim failed
+                sim.truth.save(run_dir / "truth.npz")
+            except Exception:  # noqa: BLE001 - no truth: the sim failed
                 sim_rc = 1
                 sim_log.write(traceback.format_exc())
             finally:
