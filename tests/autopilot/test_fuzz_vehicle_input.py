@@ -42,12 +42,12 @@ KEY = bytes(range(32))
 class FuzzRig:
     """A Simulator with probes on all four destination ports, fed datagrams in bursts."""
 
-    def __init__(self, signing_key: bytes | None = None):
+    def __init__(self, sim_rig, signing_key: bytes | None = None):
         from tetherkite.sim.params import WorldParams
 
-        self.probes = [Probe() for _ in range(4)]
+        self.probes = [sim_rig.probe() for _ in range(4)]
         p = self.probes
-        self.sim = Simulator(
+        self.sim = sim_rig.simulator(
             WorldParams(seed=7),
             AutopilotParams(),
             control_hz=50,
@@ -105,11 +105,6 @@ class FuzzRig:
                     if m.get_type() == "HEARTBEAT" and m.get_srcSystem() in (1, 2):
                         self.heartbeats[i] += 1
 
-    def close(self) -> None:
-        self.sim.close()
-        for p in self.probes:
-            p.close()
-
 
 def _vehicle_state(sim: Simulator):
     s = sim.world.state()
@@ -162,81 +157,78 @@ def _peak_rss_kib() -> float:
 
 
 @pytest.mark.parametrize("signed", [False, True], ids=["unsigned", "signing-on"])
-def test_fuzzed_inputs_change_nothing_and_valid_traffic_is_still_served(signed):
+def test_fuzzed_inputs_change_nothing_and_valid_traffic_is_still_served(sim_rig, signed):
     key = KEY if signed else None
     # with signing on nothing is re-addressed: no unsigned frame may act, however well formed
     safe = not signed
     total, examples = (TOTAL, HYPOTHESIS_EXAMPLES) if not signed else (SIGNED_TOTAL, 500)
-    rig = FuzzRig(signing_key=key)
-    try:
-        for _ in range(3):
-            rig.sim.physics_step()
-        before = _vehicle_state(rig.sim)
-        t0 = time.perf_counter()
+    rig = FuzzRig(sim_rig, signing_key=key)
+    for _ in range(3):
+        rig.sim.physics_step()
+    before = _vehicle_state(rig.sim)
+    t0 = time.perf_counter()
 
-        @settings(
-            max_examples=examples,
-            derandomize=True,
-            database=None,
-            deadline=None,
-            suppress_health_check=list(HealthCheck),
-        )
-        @given(frames(safe=safe))
-        def structure_aware(data):
+    @settings(
+        max_examples=examples,
+        derandomize=True,
+        database=None,
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
+    )
+    @given(frames(safe=safe))
+    def structure_aware(data):
+        rig.feed(data)
+
+    structure_aware()
+    rig.flush()
+    t_hyp = time.perf_counter() - t0
+    rng = np.random.default_rng(2026)
+    bulk = total - rig.sent
+    traced = min(TRACED, bulk // 2)
+    untraced = bulk - traced
+    warm = untraced // 5
+    for part, n in (("warm-up", warm), ("bulk", untraced - warm), ("traced", traced)):
+        if part == "bulk":
+            gc.collect()
+            rss0, objects0 = _peak_rss_kib(), len(gc.get_objects())
+        if part == "traced":
+            tracemalloc.start()
+            gc.collect()  # live heap only: garbage awaiting collection is not a leak
+            mem0, _ = tracemalloc.get_traced_memory()
+        for data in bulk_inputs(rng, n, safe=safe):
             rig.feed(data)
-
-        structure_aware()
         rig.flush()
-        t_hyp = time.perf_counter() - t0
-        rng = np.random.default_rng(2026)
-        bulk = total - rig.sent
-        traced = min(TRACED, bulk // 2)
-        untraced = bulk - traced
-        warm = untraced // 5
-        for part, n in (("warm-up", warm), ("bulk", untraced - warm), ("traced", traced)):
-            if part == "bulk":
-                gc.collect()
-                rss0, objects0 = _peak_rss_kib(), len(gc.get_objects())
-            if part == "traced":
-                tracemalloc.start()
-                gc.collect()  # live heap only: garbage awaiting collection is not a leak
-                mem0, _ = tracemalloc.get_traced_memory()
-            for data in bulk_inputs(rng, n, safe=safe):
-                rig.feed(data)
-            rig.flush()
-        gc.collect()
-        mem1, _ = tracemalloc.get_traced_memory()
-        tracemalloc.stop()
-        rss1, objects1 = _peak_rss_kib(), len(gc.get_objects())
-        elapsed = time.perf_counter() - t0
-        after = _vehicle_state(rig.sim)
-        bad = sum(lk.bad_data for lk in rig.links)
-        rejected = sum(lk.rejected_unsigned for lk in rig.links)
-        print(
-            f"\nfuzz {'signed' if signed else 'unsigned'}: {rig.sent} inputs in {elapsed:.1f} s "
-            f"(hypothesis {examples} in {t_hyp:.1f} s), sim t={rig.sim.t:.2f} s, "
-            f"bad_data {bad}, rejected unsigned {rejected}, "
-            f"invalid setpoints {sum(m.invalid_setpoints for m in rig.sim.mavlink)}, "
-            f"heartbeats {rig.heartbeats}; over the last {untraced - warm + traced} inputs: "
-            f"peak RSS {rss0 / 1024:.1f} -> {rss1 / 1024:.1f} MiB, gc objects {objects0} -> "
-            f"{objects1}; traced heap growth over {traced}: {(mem1 - mem0) / 1024:.1f} KiB"
-        )
-        assert rig.sent >= total
-        _assert_untouched(before, after)
-        assert bad > 0.3 * rig.sent  # the mutations really reached the parser as bad data
-        if signed:
-            assert rejected > 0
-        # the clock went on: 1 Hz heartbeats on every link during the sim time that passed
-        expected = int(rig.sim.t) - 1
-        assert min(rig.heartbeats) >= expected, rig.heartbeats
-        _serve_valid_traffic(rig, key)
-        # positive control: the comparison that found nothing changed sees the valid arm
-        with pytest.raises(AssertionError, match=r"\[True, False\]"):
-            _assert_untouched(before, _vehicle_state(rig.sim))
-        assert objects1 - objects0 < 1000, (objects0, objects1)
-        # flat: < 8 bytes of live Python heap per input while traced, no object build-up, and
-        # the process's peak RSS grew by less than 4 MiB over the second part of the run
-        assert mem1 - mem0 < 8 * traced, f"heap grew {(mem1 - mem0) / 1024:.0f} KiB"
-        assert rss1 - rss0 < 4 * 1024, (rss0, rss1)
-    finally:
-        rig.close()
+    gc.collect()
+    mem1, _ = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss1, objects1 = _peak_rss_kib(), len(gc.get_objects())
+    elapsed = time.perf_counter() - t0
+    after = _vehicle_state(rig.sim)
+    bad = sum(lk.bad_data for lk in rig.links)
+    rejected = sum(lk.rejected_unsigned for lk in rig.links)
+    print(
+        f"\nfuzz {'signed' if signed else 'unsigned'}: {rig.sent} inputs in {elapsed:.1f} s "
+        f"(hypothesis {examples} in {t_hyp:.1f} s), sim t={rig.sim.t:.2f} s, "
+        f"bad_data {bad}, rejected unsigned {rejected}, "
+        f"invalid setpoints {sum(m.invalid_setpoints for m in rig.sim.mavlink)}, "
+        f"heartbeats {rig.heartbeats}; over the last {untraced - warm + traced} inputs: "
+        f"peak RSS {rss0 / 1024:.1f} -> {rss1 / 1024:.1f} MiB, gc objects {objects0} -> "
+        f"{objects1}; traced heap growth over {traced}: {(mem1 - mem0) / 1024:.1f} KiB"
+    )
+    assert rig.sent >= total
+    _assert_untouched(before, after)
+    assert bad > 0.3 * rig.sent  # the mutations really reached the parser as bad data
+    if signed:
+        assert rejected > 0
+    # the clock went on: 1 Hz heartbeats on every link during the sim time that passed
+    expected = int(rig.sim.t) - 1
+    assert min(rig.heartbeats) >= expected, rig.heartbeats
+    _serve_valid_traffic(rig, key)
+    # positive control: the comparison that found nothing changed sees the valid arm
+    with pytest.raises(AssertionError, match=r"\[True, False\]"):
+        _assert_untouched(before, _vehicle_state(rig.sim))
+    assert objects1 - objects0 < 1000, (objects0, objects1)
+    # flat: < 8 bytes of live Python heap per input while traced, no object build-up, and
+    # the process's peak RSS grew by less than 4 MiB over the second part of the run
+    assert mem1 - mem0 < 8 * traced, f"heap grew {(mem1 - mem0) / 1024:.0f} KiB"
+    assert rss1 - rss0 < 4 * 1024, (rss0, rss1)

@@ -5,15 +5,12 @@ within 0.5 s with the right sign; OFFBOARD without a prior stream is refused.
 """
 
 import math
-import threading
 import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tests.helpers.probe import Probe
 from tetherkite.autopilot.params import AutopilotParams
-from tetherkite.harness.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -32,26 +29,11 @@ def q_from_zyx(roll, pitch, yaw):
 
 
 @pytest.fixture
-def running_sim():
+def running_sim(sim_rig):
     from tetherkite.sim.params import WorldParams
 
-    probes = [Probe() for _ in range(4)]
-    sim = Simulator(
-        WorldParams(seed=3),
-        AutopilotParams(),
-        control_hz=50,
-        drone_ports=(probes[0].port, probes[1].port),
-        rover_ports=(probes[2].port, probes[3].port),
-    )
-    stop = threading.Event()
-    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
-    th.start()
-    yield sim, probes
-    stop.set()
-    th.join(5)
-    sim.close()
-    for p in probes:
-        p.close()
+    sim, probes = sim_rig.with_probes(WorldParams(seed=3), AutopilotParams(), control_hz=50)
+    return sim_rig.start(sim), probes
 
 
 def stream(probe, q, thrust, seconds, rate=50.0, keep=None, **kw):

@@ -14,7 +14,6 @@ setpoint and body-rate setpoints.
 from __future__ import annotations
 
 import math
-import threading
 import time
 
 import numpy as np
@@ -25,7 +24,6 @@ from tests.helpers.probe import Probe
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.common.geodesy import GeodeticOrigin
 from tetherkite.common.px4_modes import LAND, LOITER, OFFBOARD, AutoSubMode, MainMode, Mode
-from tetherkite.harness.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -40,26 +38,15 @@ START = (1.5, 0.0, 0.03)  # ENU: on the skids, 1.5 m east of the rover
 
 
 @pytest.fixture
-def ground_sim():
+def ground_sim(sim_rig):
     from tetherkite.sim.params import WorldParams
 
-    probes = [Probe() for _ in range(4)]
-    sim = Simulator(
+    sim, probes = sim_rig.with_probes(
         WorldParams(seed=0, drone_start=START),
         AutopilotParams(),  # start_airborne False: PX4's boot
         control_hz=50,
-        drone_ports=(probes[0].port, probes[1].port),
-        rover_ports=(probes[2].port, probes[3].port),
     )
-    stop = threading.Event()
-    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
-    th.start()
-    yield sim, probes[0]
-    stop.set()
-    th.join(5)
-    sim.close()
-    for p in probes:
-        p.close()
+    return sim_rig.start(sim), probes[0]
 
 
 class Flight:

@@ -7,7 +7,6 @@ ground-station port ("normal" plus px4-rc.mavlink's 50 Hz streams), against the 
 from __future__ import annotations
 
 import os
-import threading
 import time
 
 import pytest
@@ -15,21 +14,12 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from tests.helpers.probe import Probe  # noqa: E402
 from tetherkite.autopilot.params import AutopilotParams  # noqa: E402
 from tetherkite.autopilot.streams import PX4_STREAM_HZ, SITL_GCS_HZ  # noqa: E402
-from tetherkite.harness.simulator import Simulator  # noqa: E402
 
 pytestmark = pytest.mark.timeout(120)
 mavutil.set_dialect("common")  # MAVLink 2 (MAVLINK20 set before the import)
 mav = mavutil.mavlink
-
-
-def _free_port() -> int:
-    p = Probe()
-    port = p.port
-    p.close()
-    return port
 
 
 class Client:
@@ -88,33 +78,24 @@ def _rate(msgs, kind: str, seconds: float) -> float:
 
 
 @pytest.fixture
-def two_links():
+def two_links(sim_rig, udp_ports):
     from tetherkite.sim.params import WorldParams
 
     assert mav.WIRE_PROTOCOL_VERSION == "2.0"
-    offb_port, gcs_port = _free_port(), _free_port()
-    offb, gcs, sink = Client(offb_port), Client(gcs_port), Probe()
-    sim = Simulator(
+    offb_port, gcs_port = udp_ports(2)
+    offb, gcs = sim_rig.client(Client(offb_port)), sim_rig.client(Client(gcs_port))
+    sink = sim_rig.probe()
+    sim = sim_rig.simulator(
         WorldParams(),
         AutopilotParams(start_airborne=True),
         drone_ports=(offb_port, gcs_port),
         rover_ports=(sink.port, 0),
         record_truth=False,
     )
-    stop = threading.Event()
-    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
-    th.start()
-    try:
-        for c in (offb, gcs):
-            assert c.conn.wait_heartbeat(timeout=5) is not None
-        yield sim, offb, gcs
-    finally:
-        stop.set()
-        th.join(5)
-        sim.close()
-        for c in (offb, gcs):
-            c.close()
-        sink.close()
+    sim_rig.start(sim)
+    for c in (offb, gcs):
+        assert c.conn.wait_heartbeat(timeout=5) is not None
+    return sim, offb, gcs
 
 
 def test_each_link_streams_px4_sitls_defaults_for_its_mode(two_links):

@@ -10,16 +10,13 @@ from __future__ import annotations
 
 import math
 import struct
-import threading
 import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tests.helpers.probe import Probe
 from tetherkite.autopilot.param_encoding import INT32, REAL32, from_wire, to_wire
 from tetherkite.autopilot.params import AutopilotParams
-from tetherkite.harness.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -34,12 +31,12 @@ def test_int32_travels_bytewise_and_floats_as_themselves():
 
 
 @pytest.fixture
-def stepped_sim():
+def stepped_sim(sim_rig):
     """The Simulator with probes on the drone's and rover's offboard ports, stepped by hand."""
     from tetherkite.sim.params import WorldParams
 
-    drone, rover = Probe(), Probe()
-    sim = Simulator(
+    drone, rover = sim_rig.probe(), sim_rig.probe()
+    sim = sim_rig.simulator(
         WorldParams(),
         AutopilotParams(start_airborne=True),
         drone_ports=(drone.port, 0),
@@ -49,10 +46,7 @@ def stepped_sim():
     sim.physics_step()
     for p in (drone, rover):
         assert p.wait("HEARTBEAT", 2.0) is not None  # the vehicle spoke first: answer it
-    yield sim, drone, rover
-    sim.close()
-    drone.close()
-    rover.close()
+    return sim, drone, rover
 
 
 def _exchange(sim, probe, msg, kind, cond=None, timeout=1.0):
@@ -151,7 +145,7 @@ def test_autopilot_version_advertises_bytewise_parameters(stepped_sim):
     assert _exchange(sim, drone, lst, "MISSION_COUNT").count == 0
 
 
-def test_mavsdk_param_round_trips_on_px4_names():
+def test_mavsdk_param_round_trips_on_px4_names(sim_rig, udp_ports):
     """MAVSDK 4.1 (as its examples connect) reads and writes floats and ints by PX4's names,
     and refuses the wrong getter with WrongType, as it does on PX4 SITL."""
     from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
@@ -159,20 +153,15 @@ def test_mavsdk_param_round_trips_on_px4_names():
 
     from tetherkite.sim.params import WorldParams
 
-    p = Probe()
-    port = p.port
-    p.close()
-    sink = Probe()
-    sim = Simulator(
+    (port,) = udp_ports(1)
+    sim = sim_rig.simulator(
         WorldParams(),
         AutopilotParams(start_airborne=True),
         drone_ports=(port, 0),
-        rover_ports=(sink.port, 0),
+        rover_ports=(sim_rig.probe().port, 0),
         record_truth=False,
     )
-    stop = threading.Event()
-    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
-    th.start()
+    sim_rig.start(sim)
     m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
         assert m.add_any_connection(f"udpin://0.0.0.0:{port}") == ConnectionResult.SUCCESS
@@ -196,7 +185,3 @@ def test_mavsdk_param_round_trips_on_px4_names():
         assert err.value.result == ParamResult.WRONG_TYPE
     finally:
         m.destroy()
-        stop.set()
-        th.join(5)
-        sim.close()
-        sink.close()

@@ -23,32 +23,22 @@ from tetherkite.autopilot.drone import DroneControl, DronePhysics
 from tetherkite.autopilot.mavlink_drone import DroneMavlink
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.common.geodesy import PX4_SITL_HOME, GeodeticOrigin
-from tetherkite.harness.simulator import Simulator
 from tetherkite.sim.state import WorldState
 
 pytestmark = pytest.mark.timeout(120)
 SYDNEY = GeodeticOrigin(-33.8568, 151.2153, 12.0)  # far from PX4's default, other hemispheres
 
 
-def _sim(origin=None, **autopilot):
+def _sim(sim_rig, origin=None):
+    """The simulator with probes on its four ports, the drone airborne, stepped by hand."""
     from tetherkite.sim.params import WorldParams
 
-    probes = [Probe() for _ in range(4)]
-    sim = Simulator(
+    return sim_rig.with_probes(
         WorldParams(seed=3),
-        AutopilotParams(start_airborne=True, **autopilot),
-        drone_ports=(probes[0].port, probes[1].port),
-        rover_ports=(probes[2].port, probes[3].port),
+        AutopilotParams(start_airborne=True),
         record_truth=False,
         origin=origin,
     )
-    return sim, probes
-
-
-def _close(sim, probes):
-    sim.close()
-    for p in probes:
-        p.close()
 
 
 def _step_recording(sim, probes, seconds: float):
@@ -71,70 +61,64 @@ def _of(msgs, kind):
 
 
 @pytest.mark.parametrize("origin", [None, SYDNEY], ids=["px4-sitl-home", "sydney"])
-def test_global_position_int_is_the_truth_through_px4s_projection(origin):
+def test_global_position_int_is_the_truth_through_px4s_projection(sim_rig, origin):
     """Every GLOBAL_POSITION_INT of both vehicles, projected back about the origin, is the true
     position of its physics step within 1 cm (lat/lon are 1e-7 deg: 1.1 cm of latitude),
     altitude and relative altitude in mm, velocity in cm/s. (Far from the origin the scalar
     projection is checked against the array one in test_geodesy.py.)"""
     o = origin or GeodeticOrigin()
-    sim, probes = _sim(origin)
-    try:
-        assert (sim.origin.lat, sim.origin.lon, sim.origin.alt) == (o.lat, o.lon, o.alt)
-        truth, got = _step_recording(sim, probes, 1.5)
-        home_d = float(sim.drone.home_ned[2])
-        drone_msgs = _of(got[0], "GLOBAL_POSITION_INT")
-        assert len(drone_msgs) >= 70  # 50 Hz on the offboard (onboard-mode) link
-        for m in drone_msgs:
-            pos, vel, _ = truth[m.time_boot_ms]
-            n, e, d = o.to_local(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0)
-            err = np.array([float(n), float(e), float(d)]) - np.array([pos[1], pos[0], -pos[2]])
-            assert np.all(np.abs(err) < 0.01), (m.time_boot_ms, err)
-            assert abs(m.relative_alt / 1000.0 - (home_d + pos[2])) <= 0.001
-            cm_s = [vel[1] * 100, vel[0] * 100, -vel[2] * 100]
-            assert np.allclose([m.vx, m.vy, m.vz], cm_s, atol=0.5)
-        # the drone moved on its tether meanwhile: the messages are not one position repeated
-        assert len({m.alt for m in drone_msgs}) > 10
-        rover_msgs = _of(got[2], "GLOBAL_POSITION_INT")
-        assert len(rover_msgs) >= 40
-        for m in rover_msgs:
-            rpos = truth[m.time_boot_ms][2]
-            n, e, d = o.to_local(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0)
-            assert math.hypot(float(n) - rpos[1], float(e) - rpos[0]) < 0.01
-    finally:
-        _close(sim, probes)
+    sim, probes = _sim(sim_rig, origin)
+    assert (sim.origin.lat, sim.origin.lon, sim.origin.alt) == (o.lat, o.lon, o.alt)
+    truth, got = _step_recording(sim, probes, 1.5)
+    home_d = float(sim.drone.home_ned[2])
+    drone_msgs = _of(got[0], "GLOBAL_POSITION_INT")
+    assert len(drone_msgs) >= 70  # 50 Hz on the offboard (onboard-mode) link
+    for m in drone_msgs:
+        pos, vel, _ = truth[m.time_boot_ms]
+        n, e, d = o.to_local(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0)
+        err = np.array([float(n), float(e), float(d)]) - np.array([pos[1], pos[0], -pos[2]])
+        assert np.all(np.abs(err) < 0.01), (m.time_boot_ms, err)
+        assert abs(m.relative_alt / 1000.0 - (home_d + pos[2])) <= 0.001
+        cm_s = [vel[1] * 100, vel[0] * 100, -vel[2] * 100]
+        assert np.allclose([m.vx, m.vy, m.vz], cm_s, atol=0.5)
+    # the drone moved on its tether meanwhile: the messages are not one position repeated
+    assert len({m.alt for m in drone_msgs}) > 10
+    rover_msgs = _of(got[2], "GLOBAL_POSITION_INT")
+    assert len(rover_msgs) >= 40
+    for m in rover_msgs:
+        rpos = truth[m.time_boot_ms][2]
+        n, e, d = o.to_local(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0)
+        assert math.hypot(float(n) - rpos[1], float(e) - rpos[0]) < 0.01
 
 
-def test_gps_home_altitude_and_hud_carry_px4_sitls_values():
-    sim, probes = _sim()
-    try:
-        _, got = _step_recording(sim, probes, 2.1)
-        msgs = got[0]
-        s = sim.state
-        gps = _of(msgs, "GPS_RAW_INT")
-        # PX4's sim GPS samples at 8 Hz and the onboard link streams every sample
-        assert 15 <= len(gps) <= 18
-        g = gps[-1]
-        assert (g.fix_type, g.satellites_visible, g.eph, g.epv) == (3, 10, 70, 110)
-        assert (g.h_acc, g.v_acc, g.vel_acc) == (900, 1780, 400)
-        home = _of(msgs, "HOME_POSITION")[-1]
-        h = sim.drone.home_ned
-        lat, lon, alt = GeodeticOrigin().to_global(*h)
-        assert (home.latitude, home.longitude) == (round(float(lat) * 1e7), round(float(lon) * 1e7))
-        assert home.altitude == round(float(alt) * 1000)
-        assert np.allclose([home.x, home.y, home.z], h, atol=1e-6)
-        assert all(math.isnan(q) for q in home.q)  # no attitude captured: it never armed on ground
-        a = _of(msgs, "ALTITUDE")[-1]
-        assert a.altitude_amsl == pytest.approx(PX4_SITL_HOME[2] + s.drone_pos[2], abs=0.05)
-        assert a.altitude_relative == pytest.approx(s.drone_pos[2] + h[2], abs=0.05)
-        assert math.isnan(a.altitude_terrain)
-        hud = _of(msgs, "VFR_HUD")[-1]
-        assert hud.alt == pytest.approx(a.altitude_amsl, abs=0.05) and math.isnan(hud.airspeed)
-        thrust = sim.drone.collective / sim.drone.physics.max_thrust
-        assert abs(hud.throttle - 100 * thrust) <= 5
-        yaw_deg = math.degrees(_of(msgs, "ATTITUDE")[-1].yaw) % 360
-        assert min(abs(hud.heading - yaw_deg), 360 - abs(hud.heading - yaw_deg)) <= 1.5
-    finally:
-        _close(sim, probes)
+def test_gps_home_altitude_and_hud_carry_px4_sitls_values(sim_rig):
+    sim, probes = _sim(sim_rig)
+    _, got = _step_recording(sim, probes, 2.1)
+    msgs = got[0]
+    s = sim.state
+    gps = _of(msgs, "GPS_RAW_INT")
+    # PX4's sim GPS samples at 8 Hz and the onboard link streams every sample
+    assert 15 <= len(gps) <= 18
+    g = gps[-1]
+    assert (g.fix_type, g.satellites_visible, g.eph, g.epv) == (3, 10, 70, 110)
+    assert (g.h_acc, g.v_acc, g.vel_acc) == (900, 1780, 400)
+    home = _of(msgs, "HOME_POSITION")[-1]
+    h = sim.drone.home_ned
+    lat, lon, alt = GeodeticOrigin().to_global(*h)
+    assert (home.latitude, home.longitude) == (round(float(lat) * 1e7), round(float(lon) * 1e7))
+    assert home.altitude == round(float(alt) * 1000)
+    assert np.allclose([home.x, home.y, home.z], h, atol=1e-6)
+    assert all(math.isnan(q) for q in home.q)  # no attitude captured: it never armed on ground
+    a = _of(msgs, "ALTITUDE")[-1]
+    assert a.altitude_amsl == pytest.approx(PX4_SITL_HOME[2] + s.drone_pos[2], abs=0.05)
+    assert a.altitude_relative == pytest.approx(s.drone_pos[2] + h[2], abs=0.05)
+    assert math.isnan(a.altitude_terrain)
+    hud = _of(msgs, "VFR_HUD")[-1]
+    assert hud.alt == pytest.approx(a.altitude_amsl, abs=0.05) and math.isnan(hud.airspeed)
+    thrust = sim.drone.collective / sim.drone.physics.max_thrust
+    assert abs(hud.throttle - 100 * thrust) <= 5
+    yaw_deg = math.degrees(_of(msgs, "ATTITUDE")[-1].yaw) % 360
+    assert min(abs(hud.heading - yaw_deg), 360 - abs(hud.heading - yaw_deg)) <= 1.5
 
 
 def _state(pos, t=0.0) -> WorldState:
@@ -209,14 +193,7 @@ def _mavsdk(port: int):
     return m
 
 
-def _free_port() -> int:
-    p = Probe()
-    port = p.port
-    p.close()
-    return port
-
-
-def test_mavsdk_health_all_ok_on_an_airborne_sim_and_the_gps_flag_without_a_fix():
+def test_mavsdk_health_all_ok_on_an_airborne_sim_and_the_gps_flag_without_a_fix(sim_rig, udp_ports):
     """MAVSDK's health_all_ok() within 20 s of connecting to the offboard port of a real-time
     sim with the drone airborne; SIM_GPS_USED 2 (no fix, PX4 SITL's parameter) makes exactly
     the global (and with it the local) position flag false, 10 again makes it all OK."""
@@ -225,18 +202,15 @@ def test_mavsdk_health_all_ok_on_an_airborne_sim_and_the_gps_flag_without_a_fix(
 
     from tetherkite.sim.params import WorldParams
 
-    port = _free_port()
-    sink = Probe()
-    sim = Simulator(
+    (port,) = udp_ports(1)
+    sim = sim_rig.simulator(
         WorldParams(),
         AutopilotParams(start_airborne=True),
         drone_ports=(port, 0),
-        rover_ports=(sink.port, 0),
+        rover_ports=(sim_rig.probe().port, 0),
         record_truth=False,
     )
-    stop = threading.Event()
-    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
-    th.start()
+    sim_rig.start(sim)
     m = _mavsdk(port)
     try:
         system = m.first_autopilot(10.0)
@@ -263,18 +237,14 @@ def test_mavsdk_health_all_ok_on_an_airborne_sim_and_the_gps_flag_without_a_fix(
         wait_until(tel.health_all_ok, 5.0, "health_all_ok() again with a fix")
     finally:
         m.destroy()
-        stop.set()
-        th.join(5)
-        sim.close()
-        sink.close()
 
 
-def test_mavsdk_health_is_not_ok_before_the_vehicle_has_a_state():
+def test_mavsdk_health_is_not_ok_before_the_vehicle_has_a_state(udp_ports):
     """An edge whose control side has seen no state yet: MAVSDK sees the autopilot and SYS_STATUS
     but no sensor, no position and nothing armable; after the first state it is all OK."""
     from mavsdk.plugins.telemetry import Telemetry
 
-    port, gcs = _free_port(), Probe()
+    (port,), gcs = udp_ports(1), Probe()
     drone = DroneControl(DronePhysics(1.0, 2.2e-4, 300.0), AutopilotParams())
     edge = DroneMavlink(drone, ports=(port, gcs.port), unix_time_base=0.0)
     m = _mavsdk(port)

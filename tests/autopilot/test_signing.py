@@ -13,16 +13,13 @@ import hashlib
 import select
 import socket
 import struct
-import threading
 import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tests.helpers.probe import Probe
 from tetherkite.autopilot.link import UdpLink
 from tetherkite.common.signing import MAX_SIGNED_STREAMS, SIGNING_WINDOW, parse_signing_key
-from tetherkite.harness.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(60)
 KEY = bytes(range(32))
@@ -231,37 +228,28 @@ def test_without_a_key_the_link_answers_whoever_speaks():
         r.close()
 
 
-def test_signed_link_rejects_unsigned_and_wrongly_signed_commands():
+def test_signed_link_rejects_unsigned_and_wrongly_signed_commands(sim_rig):
     from tetherkite.sim.params import WorldParams
 
     with pytest.raises(ValueError, match="--signing-key: expected 64 hex digits"):
         parse_signing_key("abcd")
     assert parse_signing_key(KEY.hex()) == KEY
-    plain, wrong, signed = Probe(), Probe(signing_key=bytes(32)), Probe(signing_key=KEY)
-    sinks = [Probe() for _ in range(2)]
-    sim = Simulator(
+    plain, wrong = sim_rig.probe(), sim_rig.probe(signing_key=bytes(32))
+    signed = sim_rig.probe(signing_key=KEY)
+    sim = sim_rig.simulator(
         WorldParams(),
         drone_ports=(plain.port, wrong.port),
-        rover_ports=(sinks[0].port, sinks[1].port),
+        rover_ports=(sim_rig.probe().port, sim_rig.probe().port),
         signing_key=KEY,
     )
     sim.drone_mavlink.add_link(signed.port, link_id=2)
-    stop = threading.Event()
-    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
-    th.start()
-    try:
-        for p in (plain, wrong, signed):
-            assert p.wait("HEARTBEAT", 3.0) is not None  # telemetry still flows to everyone
-        arm = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
-        assert plain.command(1, arm, 1, timeout=1.0) is None
-        assert wrong.command(1, arm, 1, timeout=1.0) is None
-        assert not sim.drone.commander.armed
-        assert sum(lk.rejected_unsigned for lk in sim.drone_mavlink.links) >= 2
-        ack = signed.command(1, arm, 1)
-        assert ack is not None and ack.result == 0 and sim.drone.commander.armed
-    finally:
-        stop.set()
-        th.join(5)
-        sim.close()
-        for p in (plain, wrong, signed, *sinks):
-            p.close()
+    sim_rig.start(sim)
+    for p in (plain, wrong, signed):
+        assert p.wait("HEARTBEAT", 3.0) is not None  # telemetry still flows to everyone
+    arm = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
+    assert plain.command(1, arm, 1, timeout=1.0) is None
+    assert wrong.command(1, arm, 1, timeout=1.0) is None
+    assert not sim.drone.commander.armed
+    assert sum(lk.rejected_unsigned for lk in sim.drone_mavlink.links) >= 2
+    ack = signed.command(1, arm, 1)
+    assert ack is not None and ack.result == 0 and sim.drone.commander.armed

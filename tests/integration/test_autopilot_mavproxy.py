@@ -3,42 +3,30 @@ does, against the drone's ground-station port: sees the vehicle, reads a paramet
 changes mode."""
 
 import shutil
-import socket
 import sys
-import threading
 
 import pexpect
 import pytest
 
-from tests.helpers.probe import Probe
 from tetherkite.autopilot.params import AutopilotParams
-from tetherkite.harness.simulator import Simulator
 
 pytestmark = pytest.mark.timeout(120)
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def test_mavproxy_sees_reads_arms_and_changes_mode(tmp_path):
+def test_mavproxy_sees_reads_arms_and_changes_mode(tmp_path, sim_rig, udp_ports):
     from tetherkite.sim.params import WorldParams
 
     exe = shutil.which("mavproxy.py")
     assert exe, "MAVProxy is a test dependency (pyproject [test])"
-    gcs_port = _free_port()
-    probes = [Probe() for _ in range(3)]
-    sim = Simulator(
+    (gcs_port,) = udp_ports(1)
+    probes = [sim_rig.probe() for _ in range(3)]
+    sim = sim_rig.simulator(
         WorldParams(),
         AutopilotParams(),
         drone_ports=(probes[0].port, gcs_port),
         rover_ports=(probes[1].port, probes[2].port),
     )
-    stop = threading.Event()
-    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
-    th.start()
+    sim_rig.start(sim)
     child = pexpect.spawn(
         sys.executable,
         [
@@ -79,8 +67,3 @@ def test_mavproxy_sees_reads_arms_and_changes_mode(tmp_path):
     finally:
         child.sendline("exit")
         child.close(force=True)
-        stop.set()
-        th.join(5)
-        sim.close()
-        for p in probes:
-            p.close()

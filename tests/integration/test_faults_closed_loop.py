@@ -30,25 +30,13 @@ from pymavlink.dialects.v20 import common as mavlink2
 from tests.helpers.scenarios import scenario_variant
 from tetherkite.app.proxy import Impairment, UdpProxy
 from tetherkite.app.run import criteria
+from tetherkite.app.run.command import free_udp_ports
 from tetherkite.app.scenario import load_scenario
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 
 LOOP = "127.0.0.1"
 OFFBOARD = 6  # PX4 main mode
-
-
-def _free_ports(n: int) -> list[int]:
-    socks = []
-    try:
-        for _ in range(n):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind((LOOP, 0))
-            socks.append(s)
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
 
 
 class SimClock(threading.Thread):
@@ -101,7 +89,7 @@ def fly(
     `kill_mission_at` s, and with `restart` start a new mission at once (logs in restart/).
     Returns exit codes, proxy counters, truth and the kill time."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    client_drone, client_rover, gcs_drone, gcs_rover = _free_ports(4)
+    client_drone, client_rover, gcs_drone, gcs_rover = free_udp_ports(4)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     py = [sys.executable, "-m", "tetherkite"]
     signing = ["--signing-key", key] if key else []

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import struct
-import threading
 import time
 
 import pytest
@@ -31,28 +30,15 @@ Q_LEVEL_EAST = [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]  # yaw 9
 
 
 @pytest.fixture
-def signed_sim():
+def signed_sim(sim_rig):
     from tetherkite.sim.params import WorldParams
 
-    probes = [Probe(signing_key=KEY) for _ in range(4)]
-    sim = Simulator(
-        WorldParams(seed=11),
-        AutopilotParams(),
-        drone_ports=(probes[0].port, probes[1].port),
-        rover_ports=(probes[2].port, probes[3].port),
-        signing_key=KEY,
-        record_truth=False,
+    sim, probes = sim_rig.with_probes(
+        WorldParams(seed=11), AutopilotParams(), signing_key=KEY, record_truth=False
     )
-    stop = threading.Event()
-    th = threading.Thread(target=sim.run, kwargs=dict(stop=stop), daemon=True)
-    th.start()
+    sim_rig.start(sim)
     assert probes[0].wait("HEARTBEAT", 3.0) is not None
-    yield sim, probes[0]
-    stop.set()
-    th.join(5)
-    sim.close()
-    for p in probes:
-        p.close()
+    return sim, probes[0]
 
 
 def _client(sim: Simulator, key: bytes | None, sysid: int = 255) -> Probe:
