@@ -33,8 +33,8 @@ class FuzzyVariableConfig(_Strict):
     limit: float = Field(
         gt=0.0,
         description=(
-            "Half-width of the universe [-limit, limit], in the variable's unit [N, N/s, rad "
-            "or rad/s]"
+            "Half-width of the universe, from -limit to limit, in the variable's unit [N, N/s, "
+            "rad or rad/s]"
         ),
     )
     sigma: float | None = Field(
