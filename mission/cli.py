@@ -14,23 +14,33 @@ import signal
 import sys
 from pathlib import Path
 
+from tetherkite.common import cli_options
 from tetherkite.common.startup import collector_paused
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="tetherkite mission",
-        description="Fly the tethered drone from the ground over MAVLink (PX4 offboard).",
+    p = cli_options.parser(
+        "tetherkite mission", "Fly the tethered drone from the ground over MAVLink (PX4 offboard)."
     )
     p.add_argument("scenario", nargs="?", help="scenario name or TOML file (default paper-fuzzy)")
     p.add_argument("--lockstep", action="store_true", help="answer the simulator's tick markers")
-    p.add_argument("--drone", help="drone link, default udpin:127.0.0.1:14540")
-    p.add_argument("--rover", help="rover link, default udpin:127.0.0.1:14541")
-    p.add_argument("--log-dir", type=Path, help="write telemetry.tlog, log.csv, explain.jsonl here")
-    p.add_argument("--signing-key", help="MAVLink 2 signing secret, 64 hex characters")
+    p.add_argument(
+        "--drone", type=cli_options.link_url, help="drone link, default udpin:127.0.0.1:14540"
+    )
+    p.add_argument(
+        "--rover", type=cli_options.link_url, help="rover link, default udpin:127.0.0.1:14541"
+    )
+    p.add_argument(
+        "--log-dir", type=cli_options.path,
+        help="write telemetry.tlog, log.csv, explain.jsonl here",
+    )  # fmt: skip
+    p.add_argument(
+        "--signing-key", type=cli_options.signing_key,
+        help="MAVLink 2 signing secret, 64 hex characters",
+    )  # fmt: skip
     p.add_argument(
         "--list-modules",
-        type=Path,
+        type=cli_options.new_file,
         metavar="FILE",
         help="debug: once both vehicles are heard, write the loaded Python modules to FILE",
     )

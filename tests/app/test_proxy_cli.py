@@ -33,7 +33,7 @@ def test_bad_values_name_the_option():
     out = _proxy("--listen", "127.0.0.1:0", "--forward", "127.0.0.1:9", "--loss", "abc")
     assert out.returncode == 2 and "--loss" in out.stderr
     out = _proxy("--listen", "127.0.0.1:0", "--forward", "127.0.0.1:9", "--dup", "120")
-    assert out.returncode == 2 and "dup_pct" in out.stderr and "[0, 100]" in out.stderr
+    assert out.returncode == 2 and "--dup" in out.stderr and "[0, 100]" in out.stderr
     out = _proxy("--listen", "127.0.0.1:70000", "--forward", "127.0.0.1:9")
     assert out.returncode == 2 and "--listen" in out.stderr
     out = _proxy("--listen", "127.0.0.1:0", "--listen", "127.0.0.1:0", "--forward", "1")

@@ -154,3 +154,48 @@ def test_run_refuses_a_scenario_whose_drone_starts_on_the_ground(tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert "autopilot.start_airborne: must be true for tetherkite run" in proc.stderr
     assert not out.exists()
+
+
+@pytest.mark.timeout(120)
+def test_a_video_that_fails_ends_the_run_with_exit_3_and_the_flights_files_kept(
+    tmp_path, monkeypatch, capsys
+):
+    from tests.app.test_plots_criteria import synthetic_run
+
+    def fly(scenario, run_dir, on_progress=None):  # the flight, as its files (cheap)
+        synthetic_run(run_dir, "smoke")
+        return {"sim_rc": 0, "mission_rc": 0, "wall_s": 0.1}
+
+    said = "video.mp4: encoding failed: the encoder thread ended"
+
+    def render(*_a, **_k):
+        raise video.EncodeError(said)
+
+    monkeypatch.setattr(run, "run_in_process", fly)
+    monkeypatch.setattr(video, "render_video", render)
+    out = tmp_path / "run"
+    assert run.main(["smoke", "--out", str(out), "--no-progress"]) == 3
+    for name in ("scenario.toml", "truth.npz", "log.csv", "summary.json", "report.html"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert (
+        summary["video_error"]
+        == "EncodeError: video.mp4: encoding failed: the encoder thread ended"
+    )
+    assert summary["criteria"]  # judged as any run
+    assert "video failed" in capsys.readouterr().out
+
+
+def test_a_note_shared_by_several_criteria_is_printed_once_at_80_columns(monkeypatch, capsys):
+    monkeypatch.setenv("COLUMNS", "80")
+    shared = "from 15.72 s (2 s after the rover stopped)"
+    criteria = [
+        {"name": f"criterion_{k}", "value": 0.01, "limit": 0.1, "passed": True, "note": shared}
+        for k in range(4)
+    ] + [{"name": "touchdown_speed", "value": 0.5, "limit": 1, "passed": True, "note": "at 30 s"}]
+    run.print_summary({"scenario": "x", "criteria": criteria, "passed": True}, Path("r"))
+    out = capsys.readouterr().out
+    assert out.count(shared) == 1 and f"[1] {shared}" in out
+    assert out.count("[1]") == 5  # each row points at it
+    assert "at 30 s" in out  # a note of one criterion stays in its row
+    assert max(len(line) for line in out.splitlines()) <= 80

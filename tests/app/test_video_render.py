@@ -14,6 +14,7 @@ import sys
 import av
 import cv2
 import numpy as np
+import pytest
 
 from tests.app.test_plots_criteria import synthetic_run
 from tetherkite.app.run import criteria
@@ -197,3 +198,66 @@ def test_hud_says_when_the_tether_parted_and_the_length_out():
     assert red.sum() > 200, "no red banner under the panel"
     assert not ((plain[band][..., 2] > 200) & (plain[band][..., 1] < 120)).any()
     assert (parted[:104, 230:300] != plain[:104, 230:300]).any(), "no length on the panel"
+
+
+# ---------------------------------------------------------------------------------------------
+# a render or an encoder that fails: its error, at once, and no half-written video
+
+
+@pytest.mark.timeout(20)
+def test_an_encoder_that_refuses_its_settings_raises_at_close_instead_of_hanging(tmp_path):
+    # libx264 cannot open an odd-sized yuv420p stream: the codec opens at the flush, in the
+    # encoder's thread, which then ended while close() joined it
+    writer = video.AvWriter(tmp_path / "v.mp4", "libx264", 25.0, (101, 101), video.H264_OPTIONS)
+    with pytest.raises(video.EncodeError, match="encoding failed"):
+        writer.close()
+    assert not writer.thread.is_alive()
+
+
+@pytest.mark.timeout(20)
+def test_an_encoder_that_dies_mid_stream_fails_the_writes_and_close_promptly(tmp_path, monkeypatch):
+    import av
+
+    class Broken:
+        @staticmethod
+        def from_ndarray(*_a, **_k):
+            raise MemoryError("no room for the frame")
+
+    monkeypatch.setattr(av, "VideoFrame", Broken)
+    w, h = 64, 48
+    writer = video.AvWriter(tmp_path / "v.mp4", "libx264", 25.0, (w, h), video.H264_OPTIONS)
+    raw = bytes(w * h * 3 // 2)
+    with pytest.raises(video.EncodeError, match="no room for the frame"):
+        for _ in range(10 * writer.queue.maxsize):  # more than the queue holds
+            writer.write(raw)
+    with pytest.raises(video.EncodeError, match="no room for the frame"):
+        writer.close()
+
+
+@pytest.mark.timeout(60)
+def test_a_render_worker_that_dies_ends_render_video_with_its_error_and_no_video(
+    tmp_path, monkeypatch
+):
+    synthetic_run(tmp_path, "smoke", duration=0.5)
+    before = sorted(p.name for p in tmp_path.iterdir())
+
+    class DeadPool:
+        """A pool whose worker died of the frame it was asked to draw."""
+
+        def __init__(self, *_a, **_k):
+            pass
+
+        def map(self, fn, chunks):
+            raise MemoryError("Unable to allocate 28.0 GiB for an array")
+
+        def shutdown(self, **_k):
+            pass
+
+    monkeypatch.setattr(video, "ProcessPoolExecutor", DeadPool)
+    with pytest.raises(MemoryError, match="28.0 GiB"):
+        video.render_video(tmp_path, width=160, height=120, fps=8, workers=1, progress=False)
+    after = sorted(p.name for p in tmp_path.iterdir())
+    assert "video.mp4" not in after and "poster.png" not in after
+    assert set(before) <= set(after)  # the run's own files untouched
+    # and the command says so in one line, exit code 1
+    assert video.main([str(tmp_path), "--no-progress", "--video-size", "160x120"]) == 1

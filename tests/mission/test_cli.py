@@ -34,7 +34,7 @@ def good_start(tmp_path_factory):
     "args, says",
     [
         (["--drone", "tcp:127.0.0.1:14540"], "expected udpin:HOST:PORT or udpout:HOST:PORT"),
-        (["--rover", "udpin:127.0.0.1:99999"], "port must be 0..65535, got 99999"),
+        (["--rover", "udpin:127.0.0.1:99999"], "--rover: expected udpin:HOST:PORT or udpout"),
         (["--signing-key", "abc"], "--signing-key: expected 64 hex digits"),
     ],
 )

@@ -70,6 +70,12 @@ def _proxy() -> Main:
     return main
 
 
+def _scenarios() -> Main:
+    from tetherkite.app.scenarios_cli import main
+
+    return main
+
+
 # sub-command -> (its main, one-line help); each main(argv) returns the exit code
 COMMANDS: dict[str, tuple[Callable[[], Main], str]] = {
     "run": (_run, "run a scenario: sim + mission in lockstep, write a run folder"),
@@ -81,14 +87,26 @@ COMMANDS: dict[str, tuple[Callable[[], Main], str]] = {
     "video": (_video, "render a recorded run folder to an H.264 MP4 (WebM on request), headless"),
     "report": (_report, "rebuild a run folder's report.html (criteria, plots, video, rules)"),
     "proxy": (_proxy, "a UDP impairment proxy: loss, delay, jitter, duplication"),
+    "scenarios": (_scenarios, "list the packaged scenarios with their descriptions (--json)"),
 }
 
 
 def _usage() -> str:
-    lines = ["usage: tetherkite COMMAND [ARGS...]", "", "commands:"]
+    lines = ["usage: tetherkite [--version] COMMAND [ARGS...]", "", "commands:"]
     lines += [f"  {name:<9} {text}" for name, (_, text) in COMMANDS.items()]
     lines += ["", "`tetherkite COMMAND --help` tells more."]
     return "\n".join(lines)
+
+
+def version() -> str:
+    """The installed distribution's version (its metadata, as pip sees it)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("tetherkite")
+    except PackageNotFoundError:  # run from a checkout that was never installed
+        return "unknown (not installed)"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,9 +114,13 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
         return 0
+    if argv[0] in ("-V", "--version"):
+        print(f"tetherkite {version()}")
+        return 0
     name, rest = argv[0], argv[1:]
     if name not in COMMANDS:
-        print(f"tetherkite: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
+        known = ", ".join(COMMANDS)
+        print(f"tetherkite: command: expected one of {known}, got {name!r}", file=sys.stderr)
         return 2
     with collector_paused():  # the sub-command's imports (tetherkite.common.startup)
         command = COMMANDS[name][0]()

@@ -60,7 +60,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tetherkite.common.endpoint import parse_address, read_datagram, udp_socket
+from tetherkite.common import cli_options
+from tetherkite.common.endpoint import read_datagram, udp_socket
 
 DIRECTIONS = ("forward", "reverse")
 # bursts of fuzz or telemetry must not be lost in the kernel before the impairment
@@ -68,6 +69,8 @@ _RCVBUF = 4 * 1024 * 1024
 # a datagram sent later than this after its due time counts as `late`: the machine, not the
 # impairment, added the difference
 LATE_S = 0.002
+#: s, the longest wall time the command line accepts for --duration and --stats-interval: a week
+MAX_WALL_S = 7 * 24 * 3600.0
 
 
 def _check_range(name: str, value: float, low: float, high: float) -> float:
@@ -331,18 +334,26 @@ class UdpProxy:
 # -- command line ---------------------------------------------------------------------------------
 
 
-def _pair(text: str, name: str) -> tuple[float, float]:
-    """'X' -> (X, X); 'X,Y' -> (forward X, reverse Y)."""
-    parts = text.split(",")
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        values = []
-    if len(values) not in (1, 2):
-        raise argparse.ArgumentTypeError(
-            f"--{name}: expected a number or FORWARD,REVERSE numbers, got {text!r}"
-        )
-    return (values[0], values[-1])
+#: the impairments' bounds, as Impairment checks them: percentages and milliseconds
+PERCENT, MILLISECONDS = (0.0, 100.0), (0.0, 60_000.0)
+
+
+def _pair(low: float, high: float, unit: str):
+    """'X' -> (X, X); 'X,Y' -> (forward X, reverse Y); each finite and in [low, high]."""
+    expected = f"a number or FORWARD,REVERSE numbers, each in [{low:g}, {high:g}] {unit}"
+
+    def check(text: str) -> tuple[float, float]:
+        try:
+            values = [float(p) for p in text.split(",")]
+        except ValueError:
+            values = []
+        if len(values) not in (1, 2) or not all(
+            math.isfinite(v) and low <= v <= high for v in values
+        ):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return values[0], values[-1]
+
+    return check
 
 
 _HELP = """\
@@ -364,15 +375,14 @@ duplication, reordering (held back one slot). Counters are printed at exit (SIGI
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="tetherkite proxy",
-        description=_HELP,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = cli_options.parser(
+        "tetherkite proxy", _HELP, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument(
         "--listen",
         action="append",
         required=True,
+        type=cli_options.address,
         metavar="HOST:PORT",
         help="where the sim sends (the proxy binds it)",
     )
@@ -380,17 +390,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--forward",
         action="append",
         required=True,
+        type=cli_options.address,
         metavar="HOST:PORT",
         help="where the client listens",
     )
-    for name, text in (
-        ("loss", "packet loss in percent"),
-        ("delay", "one-way delay in ms"),
-        ("jitter", "jitter in ms: ±half-width (uniform) or standard deviation (normal)"),
-        ("dup", "duplication in percent"),
-        ("reorder", "percent of datagrams held back one slot"),
+    for name, bounds, unit, text in (
+        ("loss", PERCENT, "%", "packet loss in percent"),
+        ("delay", MILLISECONDS, "ms", "one-way delay in ms"),
+        ("jitter", MILLISECONDS, "ms", "jitter in ms: ±half-width (uniform) or standard deviation"),
+        ("dup", PERCENT, "%", "duplication in percent"),
+        ("reorder", PERCENT, "%", "percent of datagrams held back one slot"),
     ):
-        p.add_argument(f"--{name}", default="0", metavar="X[,Y]", help=text)
+        p.add_argument(
+            f"--{name}", type=_pair(*bounds, unit), default=(0.0, 0.0), metavar="X[,Y]", help=text
+        )
     p.add_argument("--jitter-dist", choices=("uniform", "normal"), default="uniform")
     p.add_argument(
         "--jitter-reorders",
@@ -399,22 +412,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--reorder-hold",
-        type=float,
+        type=cli_options.number(*MILLISECONDS, unit="ms"),
         default=100.0,
         metavar="MS",
         help="longest hold of a reordered datagram when nothing follows (default 100)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    p.add_argument(
+        "--seed",
+        type=cli_options.integer(0, 2**32 - 1),
+        default=0,
+        help="seed of every random draw (default 0)",
+    )
     p.add_argument(
         "--duration",
-        type=float,
+        type=cli_options.number(above=0.0, high=MAX_WALL_S, unit="s"),
         default=None,
         metavar="S",
         help="stop after S wall seconds (default: until SIGINT/SIGTERM)",
     )
     p.add_argument(
         "--stats-interval",
-        type=float,
+        type=cli_options.number(0.0, MAX_WALL_S, unit="s"),
         default=0.0,
         metavar="S",
         help="print the counters every S seconds (default: only at exit)",
@@ -423,7 +441,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _impairments(args: argparse.Namespace) -> tuple[Impairment, Impairment]:
-    vals = {n: _pair(getattr(args, n), n) for n in ("loss", "delay", "jitter", "dup", "reorder")}
+    vals = {n: getattr(args, n) for n in ("loss", "delay", "jitter", "dup", "reorder")}
 
     def one(i: int) -> Impairment:
         return Impairment(
@@ -457,14 +475,8 @@ def main(argv: list[str] | None = None) -> int:
             f"--listen/--forward: expected the same count, got {len(args.listen)} and "
             f"{len(args.forward)}"
         )
-    try:
-        fwd, rev = _impairments(args)
-        pairs = [
-            (parse_address(a, "--listen"), parse_address(b, "--forward"))
-            for a, b in zip(args.listen, args.forward, strict=True)
-        ]
-    except (ValueError, argparse.ArgumentTypeError) as exc:
-        parser.error(str(exc))
+    fwd, rev = _impairments(args)
+    pairs = list(zip(args.listen, args.forward, strict=True))
     seeds = np.random.SeedSequence(args.seed).generate_state(len(pairs))
     proxies = []
     try:

@@ -23,44 +23,38 @@ import sys
 import threading
 from pathlib import Path
 
-from tetherkite.app.scenario import ScenarioError, load_scenario, scenario_path
+from tetherkite.app.scenario import MAX_DURATION_S, ScenarioError, load_scenario, scenario_path
+from tetherkite.common import cli_options
 from tetherkite.common.signing import parse_signing_key
 from tetherkite.harness.simulator import Simulator
 
 
-def _ports(text: str, what: str) -> tuple[int, int]:
-    try:
-        a, b = (int(x) for x in text.split(","))
-    except ValueError:
-        raise SystemExit(f"{what}: expected two ports 'OFFBOARD,GCS', got {text!r}") from None
-    if not 0 < a < 65536:
-        raise SystemExit(f"{what}: expected the OFFBOARD port in 1..65535, got {a}")
-    if not 0 <= b < 65536:
-        raise SystemExit(f"{what}: expected the GCS port in 1..65535, or 0 for none, got {b}")
-    return a, b
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="tetherkite sim", description=__doc__.split("\n")[0].strip("`")
-    )
+    p = cli_options.parser("tetherkite sim", __doc__.split("\n")[0].strip("`"))
     p.add_argument("scenario", nargs="?", help="packaged scenario name or TOML file")
     p.add_argument("--lockstep", action="store_true", help="step only when setpoints arrive")
+    for vehicle, default in (("drone", (14540, 14550)), ("rover", (14541, 14551))):
+        p.add_argument(
+            f"--{vehicle}-ports", type=cli_options.port_pair, default=default,
+            help="OFFBOARD,GCS destination ports (GCS 0: none; default "
+            f"{default[0]},{default[1]})",
+        )  # fmt: skip
     p.add_argument(
-        "--drone-ports", default="14540,14550", help="OFFBOARD,GCS destination ports (GCS 0: none)"
-    )
+        "--bind", type=cli_options.host, default="127.0.0.1",
+        help="local address (loopback by default)",
+    )  # fmt: skip
     p.add_argument(
-        "--rover-ports", default="14541,14551", help="OFFBOARD,GCS destination ports (GCS 0: none)"
-    )
-    p.add_argument("--bind", default="127.0.0.1", help="local address (loopback by default)")
-    p.add_argument("--truth-out", help="record the ground truth, write truth.npz here at the end")
+        "--truth-out", type=cli_options.new_file,
+        help="record the ground truth, write truth.npz here at the end",
+    )  # fmt: skip
     p.add_argument(
-        "--duration",
-        type=float,
+        "--duration", type=cli_options.number(above=0.0, high=MAX_DURATION_S, unit="s"),
         help="sim seconds (default: real time runs until stopped, lockstep the scenario's)",
-    )
+    )  # fmt: skip
     p.add_argument("--progress", action="store_true", help="print progress t=.. rtf=.. lines")
-    p.add_argument("--signing-key", help="MAVLink 2 signing key, 64 hex digits")
+    p.add_argument(
+        "--signing-key", type=cli_options.signing_key, help="MAVLink 2 signing key, 64 hex digits"
+    )
     return p
 
 
@@ -72,25 +66,18 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as err:
         print(f"tetherkite sim: {err}", file=sys.stderr)
         return 2
-    try:
-        key = parse_signing_key(args.signing_key)
-    except ValueError as err:
-        print(f"tetherkite sim: {err}", file=sys.stderr)
-        return 2
+    key = parse_signing_key(args.signing_key)
     if args.duration is not None:
         duration: float | None = args.duration
     else:
         duration = scenario.duration if args.lockstep else None  # None: until stopped
-    if duration is not None and not duration > 0:
-        print(f"tetherkite sim: duration: expected > 0 s, got {duration}", file=sys.stderr)
-        return 2
     sim = Simulator(
         scenario.world,
         scenario.autopilot,
         control_hz=scenario.rates.control_hz,
         lockstep=args.lockstep,
-        drone_ports=_ports(args.drone_ports, "--drone-ports"),
-        rover_ports=_ports(args.rover_ports, "--rover-ports"),
+        drone_ports=args.drone_ports,
+        rover_ports=args.rover_ports,
         bind=args.bind,
         signing_key=key,
         record_truth=bool(args.truth_out),

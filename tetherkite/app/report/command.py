@@ -16,7 +16,6 @@ slider over the same timeline. ``tetherkite check`` writes ``index.html`` over i
 
 from __future__ import annotations
 
-import argparse
 import html
 import json
 import math
@@ -27,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from tetherkite.app.run.criteria import format_value
+from tetherkite.common import cli_options
 
 #: What makes a folder a run folder the report can be built from.
 REQUIRED = ("summary.json", "scenario.toml")
@@ -287,8 +287,10 @@ def write_index(root: Path, runs: list[dict[str, Any]]) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="tetherkite report", description=__doc__.splitlines()[0])
-    ap.add_argument("run_dir", type=Path, help="a run folder (summary.json, scenario.toml, ...)")
+    ap = cli_options.parser("tetherkite report", __doc__.splitlines()[0])
+    ap.add_argument(
+        "run_dir", type=cli_options.path, help="a run folder (summary.json, scenario.toml, ...)"
+    )
     args = ap.parse_args(argv)
     try:
         out = write_report(args.run_dir)

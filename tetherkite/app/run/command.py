@@ -4,14 +4,21 @@ scenario, end to end.
 Flies the simulator (both vehicles' autopilots) and the ground client in lockstep, then judges
 the run (summary.json), draws the plots and renders the video. ``--transport memory`` (the
 default): both in this process, the same MAVLink frames through the same code in memory
-(tetherkite.app.run.inprocess), proven to give the same files as UDP (tests/test_transport_memory.py).
+(tetherkite.app.run.inprocess), proven to give the same files as UDP
+(tests/harness/test_transport_memory.py).
 ``--transport udp``: `tetherkite sim` and `tetherkite mission` as two processes joined by UDP on
-loopback, on ports chosen free by the OS so parallel runs never collide. Exit code 0 if every
-criterion passed, 1 if not, 2 if the scenario is bad (nothing is written then).
+loopback, on ports chosen free by the OS so parallel runs never collide.
+
+Exit code 0 if every criterion passed, 1 if not (or the sim or the client failed), 2 if an
+option or the scenario is bad (checked before anything runs; nothing is written then), 3 if the
+flight ran but its video could not be made (the flight's files, summary.json and report.html
+are written, the summary says whether the criteria passed and why the video failed), 130 on
+Ctrl-C.
 
 A pipelined scenario (``[rates] client_latency_ticks = 1``) keeps ``memory`` as its default too:
-it flies the same files either way (tests/test_pipelined_lockstep.py), and only ``udp`` overlaps
-the two sides, which pays only with a second core free (bench/loop.py measures both).
+it flies the same files either way (tests/harness/test_pipelined_lockstep.py), and only
+``udp`` overlaps the two sides, which pays only with a second core free (bench/loop.py measures
+both).
 """
 
 from __future__ import annotations
@@ -32,6 +39,8 @@ from typing import Any
 from tetherkite.app.run.criteria import format_value
 from tetherkite.app.run.inprocess import RunFailed, run_in_process
 from tetherkite.app.scenario import Scenario, ScenarioError, load_scenario
+from tetherkite.app.video.command import add_video_options, one_line
+from tetherkite.common import cli_options
 
 __all__ = ["TRANSPORTS", "RunFailed", "execute", "free_udp_ports", "main", "run_processes"]
 
@@ -223,11 +232,14 @@ def execute(
         if video:
             from tetherkite.app.video.command import render_video
 
-            rendered = render_video(
-                run_dir, width=video_size[0], height=video_size[1], fps=video_fps,
-                workers=workers, progress=progress, webm=webm,
-            )  # fmt: skip
-            summary["video_s"] = round(rendered.seconds, 2)
+            try:
+                rendered = render_video(
+                    run_dir, width=video_size[0], height=video_size[1], fps=video_fps,
+                    workers=workers, progress=progress, webm=webm,
+                )  # fmt: skip
+                summary["video_s"] = round(rendered.seconds, 2)
+            except Exception as err:  # whatever broke the render, the flight's files stay
+                summary["video_error"] = one_line(err)
     summary["processes"] = {k: info[k] for k in ("sim_rc", "mission_rc")}
     summary["transport"] = transport
     summary["problems"] = problems
@@ -249,15 +261,21 @@ def print_summary(summary: dict[str, Any], run_dir: Path) -> None:
     # at 80 columns only the note wraps: a value broken over two lines misreads as two numbers
     for col in ("criterion", "value", "limit", "result"):
         table.add_column(col, no_wrap=True)
-    table.add_column("note", overflow="fold", ratio=1, min_width=8)
-    for c in summary["criteria"]:
+    notes, footnotes = _notes(summary["criteria"])
+    if any(notes):
+        table.add_column("note", overflow="fold", ratio=1, min_width=8)
+    for c, note in zip(summary["criteria"], notes, strict=True):
         mark = "[green]pass[/]" if c["passed"] else "[red]FAIL[/]"
         value, limit = format_value(c["value"]), format_value(c["limit"])
-        table.add_row(c["name"], value, limit, mark, c.get("note", ""))
+        table.add_row(c["name"], value, limit, mark, *([note] if any(notes) else []))
     console = Console()
     console.print(table)
+    for k, text in enumerate(footnotes, 1):
+        console.print(f"[{k}] {text}", markup=False)
     for p in summary.get("problems", []):
         console.print(f"[red]problem:[/] {p}")
+    if "video_error" in summary:
+        console.print(f"[red]video failed:[/] {summary['video_error']}", highlight=False)
     verdict = "[green]PASSED[/]" if summary["passed"] else "[red]FAILED[/]"
     times = f"simulation {summary.get('wall_s', 0):.1f} s"
     if "video_s" in summary:
@@ -265,19 +283,25 @@ def print_summary(summary: dict[str, Any], run_dir: Path) -> None:
     console.print(f"{verdict} ({times} of wall time)")
 
 
+def _notes(criteria: list[dict[str, Any]]) -> tuple[list[str], list[str]]:
+    """Each criterion's note cell and the footnotes: a note that several criteria share is
+    printed once below the table, its rows carrying its number ``[k]``."""
+    texts = [c.get("note", "") for c in criteria]
+    shared = [t for t in dict.fromkeys(texts) if t and texts.count(t) > 1]
+    cells = [f"[{shared.index(t) + 1}]" if t in shared else t for t in texts]
+    return cells, shared
+
+
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="tetherkite run", description=__doc__.splitlines()[0])
+    ap = cli_options.parser("tetherkite run", __doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?", default=None, help="a packaged name or a TOML file")
     ap.add_argument(
-        "--out", type=Path, default=None, help="run folder (default runs/<name>-<time>)"
-    )
+        "--out", type=cli_options.path, default=None,
+        help="run folder, new or empty (default runs/<name>-<time>)",
+    )  # fmt: skip
     ap.add_argument("--video", action=argparse.BooleanOptionalAction, default=True)
-    ap.add_argument("--video-size", default="640x480", help="WIDTHxHEIGHT of the video")
-    ap.add_argument("--video-fps", type=float, default=25.0)
+    add_video_options(ap, fps_flag="--video-fps")
     ap.add_argument("--webm", action="store_true", help="also write video.webm (VP9)")
-    ap.add_argument(
-        "--workers", type=int, default=None, help="video render workers (default: one per core)"
-    )
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument(
         "--transport",
@@ -288,19 +312,11 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _size(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"(\d+)x(\d+)", text)
-    if not m:
-        raise ValueError(f"--video-size: expected WIDTHxHEIGHT such as 640x480, got {text!r}")
-    return int(m.group(1)), int(m.group(2))
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         scenario = load_scenario(args.scenario)
-        size = _size(args.video_size)
-    except (ScenarioError, ValueError) as err:
+    except ScenarioError as err:
         print(err, file=sys.stderr)
         return 2
     if not scenario.autopilot.start_airborne:
@@ -324,8 +340,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         summary = execute(
             scenario, run_dir, video=args.video, progress=not args.no_progress,
-            video_size=size, video_fps=args.video_fps, workers=args.workers, webm=args.webm,
-            transport=args.transport,
+            video_size=args.video_size, video_fps=args.video_fps, workers=args.workers,
+            webm=args.webm, transport=args.transport,
         )  # fmt: skip
     except KeyboardInterrupt:
         print("interrupted: the run stopped", file=sys.stderr)
@@ -334,4 +350,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"run failed: {err}", file=sys.stderr)
         return 1
     print_summary(summary, run_dir)
+    if "video_error" in summary:
+        return 3
     return 0 if summary["passed"] else 1

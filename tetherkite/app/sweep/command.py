@@ -6,8 +6,8 @@ folder ``points/<id>``, on a LocalCluster of ``--workers`` processes or on the c
 ``--scheduler`` (tetherkite.app.sweep.execute). ``results.parquet`` and ``results.csv`` grow by one
 row per finished point (tetherkite.app.sweep.results); ``--resume`` runs only the points that
 have no row. At the end: the plots (tetherkite.app.sweep.plots) and the envelope table.
-Exit code 0 if every point ran and passed, 1 if not, 2 if the sweep is bad (nothing written),
-130 on Ctrl-C (the finished points' rows are kept).
+Exit code 0 if every point ran and passed, 1 if not, 2 if an option or the sweep is bad
+(nothing written), 130 on Ctrl-C (the finished points' rows are kept).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import sys
 import time
@@ -32,16 +33,36 @@ from tetherkite.app.sweep.spec import (
     points,
     validate_points,
 )
+from tetherkite.common import cli_options
 
 PLAN = "sweep.json"
+SCHEDULER = re.compile(r"(?:(?:tcp|tls|ucx|wss?)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(\d{1,5})")
+
+
+def scheduler_address(text: str) -> str:
+    """A Dask scheduler's address: ``[tcp|tls|ucx|ws|wss://]HOST:PORT``, port 1..65535."""
+    m = SCHEDULER.fullmatch(text)
+    if not m or not 0 < int(m.group(2)) <= 65535:
+        raise argparse.ArgumentTypeError(
+            f"expected a scheduler address such as tcp://HOST:8786 (port 1..65535), got {text!r}"
+        )
+    return text
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="tetherkite sweep", description=__doc__.splitlines()[0])
+    ap = cli_options.parser("tetherkite sweep", __doc__.splitlines()[0])
     ap.add_argument("sweep", help="a packaged sweep's name (gust-envelope, smoke-sweep) or a file")
-    ap.add_argument("--out", type=Path, default=None, help="folder (default runs/sweep-...)")
-    ap.add_argument("--workers", type=int, default=None, help="local worker processes")
-    ap.add_argument("--scheduler", default=None, help="an existing cluster: tcp://HOST:8786")
+    ap.add_argument(
+        "--out", type=cli_options.path, default=None, help="folder (default runs/sweep-...)"
+    )
+    ap.add_argument(
+        "--workers", type=cli_options.workers, default=None,
+        help=f"local worker processes, {cli_options.WORKERS[0]} to {cli_options.WORKERS[1]}",
+    )  # fmt: skip
+    ap.add_argument(
+        "--scheduler", type=scheduler_address, default=None,
+        help="an existing cluster: tcp://HOST:8786",
+    )  # fmt: skip
     ap.add_argument("--resume", action="store_true", help="run only the points without a row")
     ap.add_argument("--video", action="store_true", help="also render each point's video")
     ap.add_argument("--no-progress", action="store_true")

@@ -34,6 +34,17 @@ from typing import Any
 
 import numpy as np
 
+from tetherkite.common import cli_options
+
+#: WIDTHxHEIGHT bounds: the smallest frame the HUD still fits in, the largest 4K UHD (a 28 GiB
+#: frame would end the worker in a MemoryError); yuv420p halves both, so both must be even
+SMALLEST, LARGEST = (64, 48), (3840, 2160)
+#: frames per second
+FPS = (1.0, 120.0)
+#: s, the longest the parent waits for room in an encoder's queue before it looks whether the
+#: encoder is still there
+_QUEUE_POLL_S = 0.5
+
 CHUNK = 8  # frames per task: small enough to keep both cores busy to the end
 TRAIL_S = 4.0  # s of the drone's path drawn behind it, fading
 PATH_POINTS = 240  # the rover's whole path, decimated to at most this many points
@@ -284,9 +295,19 @@ def _render_chunk(chunk: list[dict[str, Any]]) -> tuple[list[bytes], str]:
     return out, _SCENE.renderer_name
 
 
+class EncodeError(RuntimeError):
+    """An encoder that failed: the message names the file and the cause."""
+
+
 class AvWriter:
     """One PyAV output file fed from a bounded queue by a thread of its own: the encoder
-    (libx264, libvpx-vp9) releases the GIL, so encoding overlaps the parent's other work."""
+    (libx264, libvpx-vp9) releases the GIL, so encoding overlaps the parent's other work.
+
+    The thread ends at the end-of-frames marker (``None``) or at its first error, which
+    ``write`` and ``close`` then raise as :class:`EncodeError`; neither side ever waits on the
+    other once it is gone (the parent's puts look every ``_QUEUE_POLL_S`` whether the thread is
+    alive; the thread does not drain a queue nobody may fill again).
+    """
 
     def __init__(
         self,
@@ -317,32 +338,46 @@ class AvWriter:
         k = 0
         try:
             while (raw := self.queue.get()) is not None:
-                if self.error is not None:
-                    continue  # drain so the producer never blocks
                 yuv = np.frombuffer(raw, np.uint8).reshape(h * 3 // 2, w)
                 frame = av.VideoFrame.from_ndarray(yuv, format="yuv420p")
                 frame.pts = k
                 k += 1
                 self.container.mux(self.stream.encode(frame))
-            if self.error is None:
-                self.container.mux(self.stream.encode(None))  # flush the encoder
-        except BaseException as err:  # reported by close() in the parent's thread
+            self.container.mux(self.stream.encode(None))  # flush the encoder
+        except BaseException as err:  # raised by write() or close() in the parent's thread
             self.error = err
-            while self.queue.get() is not None:
-                pass
+
+    def _raise_error(self) -> None:
+        if self.error is not None:
+            raise EncodeError(f"{self.path}: encoding failed: {self.error}") from self.error
+
+    def _put(self, item: bytes | None) -> None:
+        while self.thread.is_alive():
+            try:
+                self.queue.put(item, timeout=_QUEUE_POLL_S)
+                return
+            except queue.Full:
+                continue
+        self._raise_error()
+        raise EncodeError(f"{self.path}: the encoder thread ended before the last frame")
 
     def write(self, raw: bytes) -> None:
-        if self.error is not None:
-            raise RuntimeError(f"{self.path}: encoding failed: {self.error}") from self.error
-        self.queue.put(raw)
+        self._raise_error()
+        self._put(raw)
 
     def close(self) -> None:
-        if self.thread.is_alive():
-            self.queue.put(None)
+        """Flush and close the file; raise the encoder's error if it had one."""
+        try:
+            if self.error is None and self.thread.is_alive():
+                self._put(None)
             self.thread.join()
-        self.container.close()
-        if self.error is not None:
-            raise RuntimeError(f"{self.path}: encoding failed: {self.error}") from self.error
+        finally:
+            try:
+                self.container.close()
+            except Exception:
+                if self.error is None:
+                    raise
+        self._raise_error()
 
 
 def render_video(
@@ -366,10 +401,12 @@ def render_video(
 
     run_dir = Path(run_dir)
     out = Path(out_dir) if out_dir is not None else run_dir
-    if width < 64 or height < 48 or width % 2 or height % 2:
-        raise ValueError(f"size: expected even width >= 64 and height >= 48, got {width}x{height}")
-    if not fps > 0:
-        raise ValueError(f"fps: expected > 0, got {fps}")
+    try:
+        parse_size(f"{width}x{height}")
+    except argparse.ArgumentTypeError as err:
+        raise ValueError(f"size: {err}") from None
+    if not FPS[0] <= fps <= FPS[1]:
+        raise ValueError(f"fps: expected a number in [{FPS[0]:g}, {FPS[1]:g}], got {fps!r}")
     # default: every core renders; encoding H.264 is about 6 ms a frame, in the parent's thread
     workers = max(1, int(workers or os.cpu_count() or 2))
     frames, scene = build_frames(run_dir, fps, width, height)
@@ -397,6 +434,7 @@ def render_video(
     pool = None
     bar = _progress(progress, len(frames))
     done = 0
+    rendered = False
     try:
         # workers, even just one: the parent never loads GL, so its terminal stays clean. spawn:
         # a fresh interpreter per worker, no pybullet state inherited; an executor (not mp.Pool)
@@ -416,13 +454,18 @@ def render_video(
                 done += 1
             if bar is not None:
                 bar[0].advance(bar[1], len(images))
+        rendered = True
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar[0].stop()
-        for w in writers:
-            w.close()
+        errors = _close_all(writers)
+        if errors or not rendered:  # no half-written video beside the run's files
+            for w in writers:
+                w.path.unlink(missing_ok=True)
+    if errors:
+        raise errors[0]
     if write and poster is not None:
         yuv = np.frombuffer(poster, np.uint8).reshape(height * 3 // 2, width)
         cv2.imwrite(str(out / "poster.png"), cv2.cvtColor(yuv, cv2.COLOR_YUV2BGR_I420))
@@ -432,6 +475,17 @@ def render_video(
     return VideoResult(
         files, len(frames), fps, (width, height), workers, renderer, "h264", seconds, notes
     )
+
+
+def _close_all(writers: list[AvWriter]) -> list[Exception]:
+    """Close every writer, even after one failed; their errors, in order."""
+    errors = []
+    for w in writers:
+        try:
+            w.close()
+        except Exception as err:  # each writer's own; the first is raised once all are closed
+            errors.append(err)
+    return errors
 
 
 def _progress(enabled: bool, total: int):
@@ -457,40 +511,47 @@ def _progress(enabled: bool, total: int):
     return bar, task
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """``"640x480"`` -> (640, 480)."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ValueError(
-            f"--video-size: expected WIDTHxHEIGHT such as 640x480, got {text!r}"
-        ) from None
-    return w, h
+#: ``"640x480"`` -> (640, 480), within SMALLEST .. LARGEST
+parse_size = cli_options.size(SMALLEST, LARGEST)
+
+
+def add_video_options(ap, *, fps_flag: str) -> None:
+    """``--video-size``, ``fps_flag`` and ``--workers``, checked as the renderer needs them."""
+    ap.add_argument(
+        "--video-size", type=parse_size, default=(640, 480), metavar="WxH",
+        help=f"WIDTHxHEIGHT, even, {SMALLEST[0]}x{SMALLEST[1]} to {LARGEST[0]}x{LARGEST[1]} "
+        "(default 640x480)",
+    )  # fmt: skip
+    ap.add_argument(
+        fps_flag, type=cli_options.number(*FPS), default=25.0, metavar="FPS",
+        help=f"frames per second, {FPS[0]:g} to {FPS[1]:g} (default 25)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--workers", type=cli_options.workers, default=None, metavar="N",
+        help=f"render processes, {cli_options.WORKERS[0]} to {cli_options.WORKERS[1]} "
+        "(default: one per core)",
+    )  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="tetherkite video", description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir", type=Path, help="a run folder holding truth.npz")
-    parser.add_argument("--video-size", default="640x480", help="WIDTHxHEIGHT, e.g. 1280x720")
-    parser.add_argument("--fps", type=float, default=25.0)
-    parser.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="render processes (default: one per core)",
-    )
+    """Exit code 0 when the files are written, 1 when rendering or encoding failed (no partial
+    video is left), 2 when an option or the run folder is bad (nothing is rendered)."""
+    parser = cli_options.parser("tetherkite video", __doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=cli_options.path, help="a run folder holding truth.npz")
+    add_video_options(parser, fps_flag="--fps")
     parser.add_argument("--webm", action="store_true", help="also write video.webm (VP9)")
-    parser.add_argument("--out", type=Path, default=None, help="folder for the videos")
+    parser.add_argument("--out", type=cli_options.path, default=None, help="folder for the videos")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     if not (args.run_dir / "truth.npz").is_file():
         print(
-            f"{args.run_dir}: truth.npz: expected a run folder holding it, got none",
+            f"tetherkite video: {args.run_dir}: truth.npz: expected a run folder holding it, "
+            "got none",
             file=sys.stderr,
         )
         return 2
+    width, height = args.video_size
     try:
-        width, height = parse_size(args.video_size)
         result = render_video(
             args.run_dir,
             out_dir=args.out,
@@ -501,9 +562,9 @@ def main(argv: list[str] | None = None) -> int:
             workers=args.workers,
             progress=not args.no_progress,
         )
-    except ValueError as err:
-        print(f"tetherkite video: {err}", file=sys.stderr)
-        return 2
+    except Exception as err:  # a worker or the encoder failed: its error, in one line
+        print(f"tetherkite video: rendering failed: {one_line(err)}", file=sys.stderr)
+        return 1
     for note in result.notes:
         print(f"note: {note}")
     print(
@@ -512,3 +573,9 @@ def main(argv: list[str] | None = None) -> int:
         + ", ".join(str(f) for f in result.files)
     )
     return 0
+
+
+def one_line(err: BaseException) -> str:
+    """``Type: message`` on one line (a worker's error may carry a remote traceback)."""
+    text = " ".join(str(err).split()) or "no message"
+    return f"{type(err).__name__}: {text}"
