@@ -11,7 +11,6 @@ right.
 
 from __future__ import annotations
 
-import argparse
 import json
 import json.encoder
 import math
@@ -340,20 +339,22 @@ def _load_config(path: str | None) -> ControllerConfig:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="tetherkite explain",
-        description=(
-            "Explain the fuzzy force-feedback controller's decision for given inputs. "
-            "Pitch: --force is input 1 = F_x^m - T_x^eq [N] in the drone's heading frame (negative "
-            "when the tether pulls harder than at equilibrium), --rate is input 2 = dF_x^m/dt "
-            "[N/s] (negative when the pull grows). Yaw: --force is -F_y^m [N] (positive when the "
-            "tether pulls to the right), --rate is -dF_y^m/dt [N/s]."
-        ),
+    from tetherkite.common import cli_options
+
+    parser = cli_options.parser(
+        "tetherkite explain",
+        "Explain the fuzzy force-feedback controller's decision for given inputs. "
+        "Pitch: --force is input 1 = F_x^m - T_x^eq [N] in the drone's heading frame (negative "
+        "when the tether pulls harder than at equilibrium), --rate is input 2 = dF_x^m/dt "
+        "[N/s] (negative when the pull grows). Yaw: --force is -F_y^m [N] (positive when the "
+        "tether pulls to the right), --rate is -dF_y^m/dt [N/s].",
     )
     parser.add_argument("--axis", choices=("pitch", "yaw"), default="pitch")
-    parser.add_argument("--force", type=float, required=True, help="input 1, N")
-    parser.add_argument("--rate", type=float, required=True, help="input 2, N/s")
-    parser.add_argument("--config", help="a scenario TOML whose [controller] table to use")
+    parser.add_argument("--force", type=cli_options.number(), required=True, help="input 1, N")
+    parser.add_argument("--rate", type=cli_options.number(), required=True, help="input 2, N/s")
+    parser.add_argument(
+        "--config", type=cli_options.path, help="a scenario TOML whose [controller] table to use"
+    )
     parser.add_argument("--json", action="store_true", help="print the EXPL dict as JSON")
     args = parser.parse_args(argv)
     try:

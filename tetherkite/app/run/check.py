@@ -9,7 +9,6 @@ Each run folder gets its report.html; ``index.html`` in the check's folder links
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from tetherkite.app.scenario import ScenarioError, load_scenario, packaged_scenarios
+from tetherkite.common import cli_options
 
 #: Packaged scenarios a bare ``tetherkite check`` leaves out, and why.
 NOT_CHECKED = {
@@ -51,10 +51,12 @@ def _writers_inline() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="tetherkite check", description=__doc__.splitlines()[0])
+    ap = cli_options.parser("tetherkite check", __doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="*", help="packaged names or TOML files (default: all)")
-    ap.add_argument("--out", type=Path, default=None, help="folder for the runs")
-    ap.add_argument("--jobs", type=int, default=None, help="parallel runs (default: all cores)")
+    ap.add_argument("--out", type=cli_options.path, default=None, help="folder for the runs")
+    ap.add_argument(
+        "--jobs", type=cli_options.workers, default=None, help="parallel runs (default: all cores)"
+    )
     args = ap.parse_args(argv)
     refs = args.scenarios or [n for n in packaged_scenarios() if n not in NOT_CHECKED]
     try:
