@@ -1,6 +1,9 @@
-"""Scenario variants for tests: a packaged scenario with some lines changed, written to a file."""
+"""Runs for tests: a packaged scenario with some lines changed, written to a file, and flown as
+a user flies it (`tetherkite run` in a child process) or through the run functions."""
 
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 from tetherkite.app.scenario import scenario_path
@@ -17,6 +20,17 @@ def scenario_variant(
     path = out / f"{name}.toml"
     path.write_text(text)
     return path
+
+
+def tetherkite_run(
+    scenario: str | Path, out: Path, *args: str, timeout: float = 600
+) -> subprocess.CompletedProcess:
+    """`tetherkite run SCENARIO --out OUT --no-video *args` in a child process, as a user types
+    it (a packaged scenario's name or a file); its output captured as text."""
+    cmd = [sys.executable, "-m", "tetherkite", "run", str(scenario), "--out", str(out)]
+    return subprocess.run(
+        [*cmd, "--no-video", *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 #: the run files the transports must give byte for byte alike

@@ -9,14 +9,12 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tests.helpers.scenarios import scenario_variant
+from tests.helpers.scenarios import scenario_variant, tetherkite_run
 from tetherkite.app.scenario import scenario_path
 
 pytestmark = pytest.mark.slow
@@ -25,12 +23,7 @@ T_D, ALPHA_D, K, L = 4.0, math.radians(70.0), 20.0, 5.0
 
 
 def _run(scenario: Path, out: Path) -> tuple[int, Path]:
-    proc = subprocess.run(
-        [sys.executable, "-m", "tetherkite", "run", str(scenario), "--out", str(out), "--no-video"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    proc = tetherkite_run(scenario, out)
     assert (out / "truth.npz").exists(), proc.stdout[-3000:] + proc.stderr[-3000:]
     return proc.returncode, out
 
@@ -47,8 +40,8 @@ def _check_paper_fuzzy(run: Path) -> dict[str, float]:
     figures["rover_goal_error"] = float(np.hypot(*(rover[-1, :2] - goal)))
     assert figures["rover_goal_error"] <= 0.1
 
-    # The rover has stopped from some time on (below 5 cm/s, as tetherkite.app.run.criteria reads it);
-    # the tension and angle settle after that.
+    # The rover has stopped from some time on (below 5 cm/s, as tetherkite.app.run.criteria reads
+    # it); the tension and angle settle after that.
     speed = np.linalg.norm(truth["rover_vel"][:, :2], axis=1)
     moving = np.nonzero(speed > 0.05)[0]
     stop_t = float(t[moving[-1]]) if len(moving) else 0.0

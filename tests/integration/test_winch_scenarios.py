@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from tests.helpers.scenarios import tetherkite_run
 from tetherkite.app.run.criteria import load_truth, tension, tether_angle
 from tetherkite.common.px4_modes import LAND, OFFBOARD
 
@@ -23,8 +22,7 @@ pytestmark = pytest.mark.timeout(180)
 
 
 def _run(name: str, out) -> dict:
-    cmd = [sys.executable, "-m", "tetherkite", "run", name, "--no-video", "--transport", "udp"]
-    proc = subprocess.run([*cmd, "--out", str(out)], capture_output=True, text=True, timeout=150)
+    proc = tetherkite_run(name, out, "--transport", "udp", timeout=150)
     summary = json.loads((out / "summary.json").read_text())
     assert proc.returncode == 0 and summary["passed"], (proc.stdout[-3000:], proc.stderr[-3000:])
     return summary
