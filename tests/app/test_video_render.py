@@ -261,3 +261,22 @@ def test_a_render_worker_that_dies_ends_render_video_with_its_error_and_no_video
     assert set(before) <= set(after)  # the run's own files untouched
     # and the command says so in one line, exit code 1
     assert video.main([str(tmp_path), "--no-progress", "--video-size", "160x120"]) == 1
+
+
+@pytest.mark.timeout(120)
+def test_an_encoder_that_fails_in_a_real_render_ends_it_with_its_error_and_no_video(
+    tmp_path, monkeypatch
+):
+    import av
+
+    class Broken:
+        @staticmethod
+        def from_ndarray(*_a, **_k):
+            raise RuntimeError("the encoder broke")
+
+    synthetic_run(tmp_path, "smoke", duration=1.0)
+    monkeypatch.setattr(av, "VideoFrame", Broken)  # the encoder's thread is in this process
+    with pytest.raises(video.EncodeError, match="the encoder broke"):
+        video.render_video(tmp_path, width=160, height=120, fps=25, workers=1, progress=False)
+    assert not (tmp_path / "video.mp4").exists() and not (tmp_path / "poster.png").exists()
+    assert (tmp_path / "truth.npz").is_file()

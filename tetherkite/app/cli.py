@@ -93,7 +93,7 @@ COMMANDS: dict[str, tuple[Callable[[], Main], str]] = {
 
 def _usage() -> str:
     lines = ["usage: tetherkite [--version] COMMAND [ARGS...]", "", "commands:"]
-    lines += [f"  {name:<9} {text}" for name, (_, text) in COMMANDS.items()]
+    lines += [f"  {name:<10} {text}" for name, (_, text) in COMMANDS.items()]
     lines += ["", "`tetherkite COMMAND --help` tells more."]
     return "\n".join(lines)
 

@@ -47,6 +47,12 @@ __all__ = ["TRANSPORTS", "RunFailed", "execute", "free_udp_ports", "main", "run_
 #: How the simulator and the client are joined; the first is the default.
 TRANSPORTS = ("memory", "udp")
 
+EXIT_CODES = (
+    "exit codes: 0 every criterion passed; 1 one failed (or the sim or the client); 2 a bad "
+    "option or scenario (nothing written); 3 the video failed (the flight's files, summary.json "
+    "and report.html written); 130 Ctrl-C"
+)
+
 PROGRESS = re.compile(r"progress t=([-+0-9.eE]+) rtf=([-+0-9.eE]+|inf|nan)")
 
 
@@ -293,7 +299,12 @@ def _notes(criteria: list[dict[str, Any]]) -> tuple[list[str], list[str]]:
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = cli_options.parser("tetherkite run", __doc__.splitlines()[0])
+    ap = cli_options.parser(
+        "tetherkite run",
+        "One scenario, end to end: the simulator and the ground client in lockstep, then the "
+        "criteria (summary.json), the plots, the video and report.html in a run folder.",
+        epilog=EXIT_CODES,
+    )
     ap.add_argument("scenario", nargs="?", default=None, help="a packaged name or a TOML file")
     ap.add_argument(
         "--out", type=cli_options.path, default=None,
