@@ -334,8 +334,10 @@ def format_text(expl: dict, axis: str, unit: str) -> str:
 def _load_config(path: str | None) -> ControllerConfig:
     if path is None:
         return ControllerConfig()
+    from tetherkite.common.config_errors import validate  # one line naming the field
+
     data = tomllib.loads(Path(path).read_text())
-    return ControllerConfig.model_validate(data.get("controller", {}))
+    return validate(path, ControllerConfig, data.get("controller", {}), ("controller",))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -360,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = _load_config(args.config)
     except (OSError, ValueError) as exc:
-        print(f"tetherkite explain: {exc}", file=sys.stderr)
+        print(f"tetherkite explain: --config: {exc}", file=sys.stderr)
         return 2
     compiled = CompiledFuzzy(axis_tables(args.axis, getattr(cfg, args.axis)))
     expl = explain(compiled, compiled.evaluate_full(args.force, args.rate), (args.force, args.rate))

@@ -163,3 +163,16 @@ def test_scenarios_lists_every_packaged_one_with_its_description():
     assert text.returncode == 0
     for r in rows:
         assert r["name"] in text.stdout
+
+
+@pytest.mark.timeout(20)
+@pytest.mark.parametrize(
+    "text, says",
+    [("x = \n", "--config: "), ("[controller]\nT_eq = -1\n", "controller.T_eq: must be > 0")],
+)
+def test_explain_config_that_is_bad_exits_2_with_one_line(tmp_path, capsys, text, says):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text)
+    assert _run_main(["explain", "--force=0", "--rate=0", "--config", str(bad)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("tetherkite explain: --config: ") and says in line
