@@ -7,6 +7,7 @@ strict: true
 
 theme:
   name: material
+  font: false          # the system's fonts: the site needs no network
   features:
     - navigation.sections
     - navigation.expand
@@ -18,6 +19,9 @@ theme:
     - search.highlight
     - search.suggest
     - content.code.copy
+
+extra_css:
+  - stylesheets/extra.css
 
 plugins:
   - search

@@ -334,6 +334,11 @@ def reference_rows() -> list[tuple[Table, str, list[Row], type[BaseModel]]]:
     return out
 
 
+def _without_unit(description: str) -> str:
+    """The description as the table shows it: its unit has a column of its own."""
+    return re.sub(r"\s*\[[^\]]+\]", "", description, count=1)
+
+
 def _cell(text: str) -> str:
     return " ".join(text.split()).replace("|", "\\|")
 
@@ -386,7 +391,7 @@ def reference_markdown() -> str:
                 r = replace(r, unit=variable[1])
             lines.append(
                 f"| `{name}` | {r.type} | {_cell(r.unit)} | `{r.default}` | "
-                f"{_cell(r.bounds)} | {_cell(r.description)} |"
+                f"{_cell(r.bounds)} | {_cell(_without_unit(r.description))} |"
             )
         lines.append("")
     return "\n".join(lines)
