@@ -35,7 +35,9 @@ def catalog() -> list[dict[str, Any]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = cli_options.parser("tetherkite scenarios", __doc__.splitlines()[0])
+    ap = cli_options.parser(
+        "tetherkite scenarios", "The packaged scenarios, each with its one-line description."
+    )
     ap.add_argument("--json", action="store_true", help="a JSON list of {name, description, ...}")
     args = ap.parse_args(argv)
     try:

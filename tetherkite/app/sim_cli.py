@@ -30,7 +30,10 @@ from tetherkite.harness.simulator import Simulator
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = cli_options.parser("tetherkite sim", __doc__.split("\n")[0].strip("`"))
+    p = cli_options.parser(
+        "tetherkite sim",
+        "The simulator process (physics and both vehicles' firmware) from a scenario.",
+    )
     p.add_argument("scenario", nargs="?", help="packaged scenario name or TOML file")
     p.add_argument("--lockstep", action="store_true", help="step only when setpoints arrive")
     for vehicle, default in (("drone", (14540, 14550)), ("rover", (14541, 14551))):

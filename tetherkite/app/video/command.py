@@ -536,7 +536,13 @@ def add_video_options(ap, *, fps_flag: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Exit code 0 when the files are written, 1 when rendering or encoding failed (no partial
     video is left), 2 when an option or the run folder is bad (nothing is rendered)."""
-    parser = cli_options.parser("tetherkite video", __doc__.splitlines()[0])
+    parser = cli_options.parser(
+        "tetherkite video",
+        "Render a recorded run folder headless to video.mp4 (H.264) and poster.png, and to "
+        "video.webm (VP9) on request.",
+        epilog="exit codes: 0 written; 1 rendering or encoding failed (no partial video left); "
+        "2 a bad option or no run folder (nothing rendered)",
+    )
     parser.add_argument("run_dir", type=cli_options.path, help="a run folder holding truth.npz")
     add_video_options(parser, fps_flag="--fps")
     parser.add_argument("--webm", action="store_true", help="also write video.webm (VP9)")
