@@ -234,3 +234,11 @@ def test_the_site_builds_the_page_through_the_hook():
     config = (ROOT / "mkdocs.yml").read_text()
     assert "docs/hooks/scenario_reference.py" in config
     assert hook.MARKER in (ROOT / "docs" / "scenarios.md").read_text()
+
+
+def test_the_code_paths_the_pages_name_exist():
+    assert hook.missing_code_paths(
+        "`tetherkite.mission.adaptive.control_input` and `tetherkite.mission.adaptive.nope`"
+    ) == ["tetherkite.mission.adaptive.nope"]
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        assert hook.missing_code_paths(page.read_text()) == [], page.name
