@@ -1,7 +1,7 @@
 """The ground-side controllers, each one `step()` per control tick (no sockets, no physics).
 
-Sign convention (README.md, "The control laws, frames and signs"; tests/test_controllers.py
-proves each step):
+Sign convention (README.md, "The control laws, frames and signs";
+tests/mission/test_controllers.py proves each step):
 
 * Forces are read in the drone's HEADING frame H: W turned by the drone's yaw psi about Z_W,
   x_H = nose, y_H = left. The drone flies with its nose pointing AWAY from the rover, so that a
@@ -28,7 +28,6 @@ The collective thrust is the force of Eq. 7 with the drone's mass (the client no
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
@@ -38,12 +37,11 @@ from tetherkite.common.frames import (
     from_heading,
     paper_rotation,
     to_heading,
-    to_heading_floats,
     wrap_pi,
 )
 from tetherkite.mission import adaptive
 from tetherkite.mission.control_config import ControllerConfig
-from tetherkite.mission.explain import TickExplanation
+from tetherkite.mission.explain import explain
 from tetherkite.mission.fuzzy_compiled import CompiledFuzzy
 from tetherkite.mission.fuzzy_rules import axis_tables
 
@@ -64,8 +62,7 @@ class ControlInputs:
 
 
 class AttitudeCommand(NamedTuple):
-    """One tick's attitude target and what the controller decided (immutable: a NamedTuple,
-    built at 50 Hz for a fraction of a frozen dataclass's cost)."""
+    """One tick's attitude target and what the controller decided."""
 
     roll: float  # paper frame, rad
     pitch: float
@@ -79,8 +76,7 @@ class AttitudeCommand(NamedTuple):
     in1_yaw: float
     in2_yaw: float
     wind_estimate: np.ndarray | None  # physical wind force on the drone, W, N
-    # {"pitch": EXPL, "yaw": EXPL} per docs/interfaces.md (a TickExplanation: built when read)
-    explanation: Mapping[str, dict] | None
+    explanation: dict[str, dict] | None  # {"pitch": EXPL, "yaw": EXPL} per docs/interfaces.md
     theta_eq: float = 0.0  # the equilibrium pitch used this tick (Eq. 6)
 
 
@@ -137,14 +133,8 @@ def _check_inputs(inp: ControlInputs, dt: float) -> None:
     if not (dt > 0.0 and math.isfinite(dt)):
         raise ValueError(f"dt: expected a positive number of seconds, got {dt}")
     for name in _CHECKED_VECTORS:
-        v = getattr(inp, name)
-        if type(v) is np.ndarray and v.shape == (3,) and v.dtype == np.float64:
-            # the common case without a numpy reduction (several times the cost on 3 numbers)
-            x, y, z = v.tolist()
-            if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
-                continue
-        v = np.asarray(v, dtype=float)
-        if v.shape != (3,) or not np.all(np.isfinite(v)):
+        v = np.asarray(getattr(inp, name), dtype=float)
+        if v.shape != (3,) or not np.isfinite(v).all():
             raise ValueError(f"{name}: expected 3 finite numbers (W frame), got {v!r}")
     if not math.isfinite(inp.drone_yaw):
         raise ValueError(f"drone_yaw: expected a finite angle in rad, got {inp.drone_yaw}")
@@ -230,7 +220,6 @@ class FuzzyController(_Base):
         self.pitch_fz = CompiledFuzzy(axis_tables("pitch", cfg.pitch))
         self.yaw_fz = CompiledFuzzy(axis_tables("yaw", cfg.yaw))
         self.wind = _make_wind_estimator(cfg, drone_mass, "momentum") if wind else None
-        self._T_eq_hx = float(self.T_eq_h[0])
 
     def _wind_update(self, inp: ControlInputs, dt: float) -> np.ndarray:
         if isinstance(self.wind, adaptive.MomentumWindObserver):
@@ -242,30 +231,23 @@ class FuzzyController(_Base):
     def step(self, inp: ControlInputs, dt: float) -> AttitudeCommand:
         _check_inputs(inp, dt)
         psi = float(inp.drone_yaw)
-        # plain floats: the same operations as on the arrays, without numpy's per-call cost
-        f_h = to_heading_floats(inp.force, psi)
-        df_h = to_heading_floats(inp.force_rate, psi)
+        f_h = to_heading(inp.force, psi)
+        df_h = to_heading(inp.force_rate, psi)
         wind_w = self._wind_update(inp, dt) if self.wind is not None else None
         theta_eq, roll, thrust = self.theta_eq, 0.0, self.F_eq
         if wind_w is not None:
             theta_eq, roll, thrust = self.wind_equilibrium(to_heading(wind_w, psi))
-        in1p, in2p = f_h[0] - self._T_eq_hx, df_h[0]
-        in1y, in2y = -f_h[1], -df_h[1]
+        in1p, in2p = float(f_h[0] - self.T_eq_h[0]), float(df_h[0])
+        in1y, in2y = float(-f_h[1]), float(-df_h[1])
+        pitch_r = self.pitch_fz.evaluate_full(in1p, in2p)
+        yaw_r = self.yaw_fz.evaluate_full(in1y, in2y)
+        theta_f, psi_f = pitch_r.output, yaw_r.output
         expl = None
         if self.cfg.explain:
-            # the memberships, firings and cuts the outputs come from, kept for the explanation,
-            # which is built when read (the run log: after the tick)
-            theta_f, parts_p = self.pitch_fz.evaluate_parts(in1p, in2p)
-            psi_f, parts_y = self.yaw_fz.evaluate_parts(in1y, in2y)
-            expl = TickExplanation(
-                {
-                    "pitch": (self.pitch_fz, (in1p, in2p), theta_f, parts_p),
-                    "yaw": (self.yaw_fz, (in1y, in2y), psi_f, parts_y),
-                }
-            )
-        else:
-            theta_f = self.pitch_fz.evaluate(in1p, in2p)
-            psi_f = self.yaw_fz.evaluate(in1y, in2y)
+            expl = {
+                "pitch": explain(self.pitch_fz, pitch_r, (in1p, in2p)),
+                "yaw": explain(self.yaw_fz, yaw_r, (in1y, in2y)),
+            }
         yaw, yaw_rate = self._yaw(psi, psi_f)
         cmd = AttitudeCommand(
             roll=roll,
@@ -275,10 +257,10 @@ class FuzzyController(_Base):
             thrust_force=thrust,
             theta_f=theta_f,
             psi_f=psi_f,
-            in1_pitch=float(in1p),
-            in2_pitch=float(in2p),
-            in1_yaw=float(in1y),
-            in2_yaw=float(in2y),
+            in1_pitch=in1p,
+            in2_pitch=in2p,
+            in1_yaw=in1y,
+            in2_yaw=in2y,
             wind_estimate=None if wind_w is None else wind_w.copy(),
             explanation=expl,
             theta_eq=theta_eq,

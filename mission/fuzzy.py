@@ -7,9 +7,9 @@ says the yaw controller "is similar", so both axes use it.
 
 The sign of each input (which way is "positive") is the controllers' business
 (`tetherkite.mission.controllers`); this module only holds the rule base.
-`tetherkite.mission.fuzzy_compiled` turns these objects into a fast numpy evaluator. This is the
-reference definition (tests, plots, `CompiledFuzzy` checked against it); the flight path builds
-the same sampled tables without scikit-fuzzy (`tetherkite.mission.fuzzy_rules`, bit for bit).
+This is the reference definition (tests, plots; `tetherkite.mission.fuzzy_compiled.CompiledFuzzy`
+is checked against it); the flight path builds the same sampled tables without scikit-fuzzy
+(`tetherkite.mission.fuzzy_rules`).
 """
 
 from __future__ import annotations

@@ -5,9 +5,9 @@ dF_x^m/dt), Eq. 13; yaw psi^f = func2(F_y^m, dF_y^m/dt), Eq. 14; five Gaussian M
 on both inputs and the output; the 25 rules of Table 1), sampled with the very expressions
 scikit-fuzzy 0.5.0 uses (``np.linspace`` universes, ``skfuzzy.gaussmf``), so an
 :class:`AxisTables` equals, bit for bit, what `tetherkite.mission.fuzzy_compiled` reads from the
-scikit-fuzzy objects (tests/test_fuzzy_rules_tables.py). Why: importing scikit-fuzzy (scipy,
-matplotlib, networkx) and building its ``ControlSystem`` cost about 2 s per run while the flight
-only uses the compiled evaluator; scikit-fuzzy stays the reference for tests and plots.
+scikit-fuzzy objects (tests/mission/test_fuzzy_rules_tables.py). Why: importing scikit-fuzzy
+(scipy, matplotlib, networkx) and building its ``ControlSystem`` cost about 2 s per run while the
+flight only uses the compiled evaluator; scikit-fuzzy stays the reference for tests and plots.
 """
 
 from __future__ import annotations

@@ -268,8 +268,8 @@ def test_closed_loop_literal_yaw_sign_is_unstable():
     d = 5.0 + T_EQ / 20.0
     r0 = [d * math.cos(ALPHA), 0.0, d * math.sin(ALPHA)]
     ctl = FuzzyController(ControllerConfig(explain=False), M, G)
-    evaluate = ctl.yaw_fz.evaluate
-    ctl.yaw_fz.evaluate = lambda x1, x2: evaluate(-x1, -x2)
+    evaluate_full = ctl.yaw_fz.evaluate_full
+    ctl.yaw_fz.evaluate_full = lambda x1, x2: evaluate_full(-x1, -x2)
     log = _fly(ctl, r0, math.radians(10.0), seconds=30.0)
     first, last = np.abs(log[:500, 2]).max(), np.abs(log[-500:, 2]).max()
     assert last > math.radians(15.0) and last > 1.5 * first

@@ -1,6 +1,6 @@
-"""The compiled evaluator equals scikit-fuzzy's ControlSystemSimulation.compute() (issue 4).
-
-How much faster it is is measured by bench/fuzzy.py, not asserted here."""
+"""The compiled evaluator equals scikit-fuzzy's ControlSystemSimulation.compute() within 1e-9
+(output) and 1e-12 (rule firings, output-term cuts), on the defaults and an odd configuration,
+inside the universes, at their edges and far outside (clipped)."""
 
 import numpy as np
 import pytest
@@ -26,6 +26,7 @@ def _inputs(c: CompiledFuzzy, n: int, seed: int):
 
 
 @pytest.mark.parametrize("key", list(CONFIGS))
+@pytest.mark.slow
 def test_equals_skfuzzy(key):
     name, cfg = CONFIGS[key]
     axis = build_axis(name, cfg)
@@ -33,12 +34,9 @@ def test_equals_skfuzzy(key):
     x1, x2 = _inputs(c, 120, seed=7)
     sim = axis.simulation()
     ref = np.array([axis.compute(a, b, sim) for a, b in zip(x1, x2, strict=True)])
-    scalar = np.array([c.evaluate(a, b) for a, b in zip(x1, x2, strict=True)])
-    batch = c.evaluate_batch(x1, x2)
-    assert np.max(np.abs(scalar - ref)) <= 1e-9
-    assert np.max(np.abs(batch - ref)) <= 1e-9
-    full = c.evaluate_full(x1[0], x2[0])
-    assert full.output == pytest.approx(ref[0], abs=1e-9)
+    got = np.array([c.evaluate(a, b) for a, b in zip(x1, x2, strict=True)])
+    assert np.max(np.abs(got - ref)) <= 1e-9
+    assert np.max(np.abs(c.evaluate_batch(x1, x2) - ref)) <= 1e-9
 
 
 def test_rule_strengths_equal_skfuzzy_aggregate_firing():
@@ -53,6 +51,25 @@ def test_rule_strengths_equal_skfuzzy_aggregate_firing():
         expect = np.array([float(r.aggregate_firing[sim]) for r in axis.rules])
         got = c.evaluate_full(a, b).firing
         assert np.max(np.abs(got - expect)) <= 1e-12
+
+
+@pytest.mark.parametrize("key", list(CONFIGS))
+def test_output_term_cuts_equal_skfuzzy(key):
+    name, cfg = CONFIGS[key]
+    axis = build_axis(name, cfg)
+    c = CompiledFuzzy(axis)
+    x1, x2 = _inputs(c, 20, seed=5)
+    for a, b in zip(x1, x2, strict=True):
+        # a caching simulation keeps the terms' cuts after compute() (cache=False clears them)
+        sim = ctrl.ControlSystemSimulation(axis.system, clip_to_bounds=True)
+        axis.compute(a, b, sim)
+        expect = [float(axis.output[t].membership_value[sim]) for t in c.out_terms]
+        r = c.evaluate_full(a, b)
+        assert np.max(np.abs(r.cuts - expect)) <= 1e-12, (a, b)
+        assert r.inputs == (
+            min(max(a, c.u1[0]), c.u1[-1]),
+            min(max(b, c.u2[0]), c.u2[-1]),
+        )
 
 
 def test_non_finite_input_is_an_error():

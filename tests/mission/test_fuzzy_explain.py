@@ -1,4 +1,4 @@
-"""Explanations (issue 4, item 5): words, rule strengths, the 5x5 grid, the CLI, Fig. 2 and 3."""
+"""Explanations: words, rule strengths, the 5x5 grid, the CLI, Fig. 2 and 3."""
 
 import json
 

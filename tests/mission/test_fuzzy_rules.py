@@ -1,4 +1,4 @@
-"""Controller alone, no physics: Table 1's 25 rules fire as printed (issue 4 must-show)."""
+"""Controller alone, no physics: Table 1's 25 rules fire as printed."""
 
 import numpy as np
 import pytest
