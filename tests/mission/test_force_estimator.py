@@ -1,10 +1,17 @@
-"""Kalman force estimate (issue 4, item 2): direction handling, noise, rate, bad samples."""
+"""Kalman force estimate: direction handling, noise, rate, bad samples, and filterpy 2.0's
+KalmanFilter as the reference of its arithmetic (within 1e-12)."""
 
 import numpy as np
 import pytest
+from filterpy.common import Q_continuous_white_noise
+from filterpy.kalman import KalmanFilter
 
 from tetherkite.mission.control_config import ForceEstimatorConfig
-from tetherkite.mission.force_estimator import ForceEstimator, drone_force_from_loadcell
+from tetherkite.mission.force_estimator import (
+    ForceEstimator,
+    drone_force_from_loadcell,
+    q_continuous_white_noise,
+)
 
 
 def test_direction_is_handled_once():
@@ -72,3 +79,55 @@ def test_rejects_old_and_non_finite_samples():
     assert est.rejected == 2 and est.samples == 1
     with pytest.raises(ValueError, match="loadcell_force"):
         est.update(2.0, [1.0, 2.0])
+
+
+def _filterpy(cfg: ForceEstimatorConfig) -> KalmanFilter:
+    """filterpy's filter set up as the estimator describes (block-diagonal F, Q, H, R, P)."""
+    kf = KalmanFilter(dim_x=6, dim_z=3)
+    kf.H = np.kron(np.eye(3), np.array([[1.0, 0.0]]))
+    kf.R = np.eye(3) * cfg.measurement_noise**2
+    kf.P = np.kron(np.eye(3), np.diag([cfg.measurement_noise**2, cfg.initial_rate_std**2]))
+    return kf
+
+
+def test_state_and_covariance_are_filterpys_sample_by_sample():
+    """Irregular intervals, now and then a repeated time stamp (no predict) or one from the past
+    (refused): after every sample x and P within 1e-12 of filterpy's."""
+    cfg = ForceEstimatorConfig()
+    est, kf = ForceEstimator(cfg), _filterpy(cfg)
+    rng = np.random.default_rng(7)
+    t, t_last = 0.0, None
+    for k in range(600):
+        t = t + (0.0 if k % 97 == 5 else 1 / 80 + rng.uniform(-2e-3, 2e-3))
+        when = t - 0.05 if k % 131 == 7 else t
+        lc = rng.normal([-1.4, 0.3, 3.7], 0.3)
+        took = est.update(when, lc)
+        z = -lc
+        if t_last is None:
+            kf.x = np.array([[z[0]], [0.0], [z[1]], [0.0], [z[2]], [0.0]])
+            t_last = when
+        elif when >= t_last:
+            dt = when - t_last
+            if dt > 0.0:
+                f = np.kron(np.eye(3), np.array([[1.0, dt], [0.0, 1.0]]))
+                q = Q_continuous_white_noise(dim=2, dt=dt, spectral_density=cfg.process_noise)
+                kf.predict(F=f, Q=np.kron(np.eye(3), q))
+            kf.update(z.reshape(3, 1))
+            t_last = when
+        else:
+            assert not took  # a sample from the past is refused by both
+            continue
+        assert took
+        np.testing.assert_allclose(est.x, kf.x, rtol=1e-12, atol=1e-12, err_msg=str(k))
+        np.testing.assert_allclose(est.P, kf.P, rtol=1e-12, atol=1e-12, err_msg=str(k))
+    assert est.rejected == 5 and est.samples == 595  # k = 7, 138, 269, 400, 531 refused
+
+
+def test_process_noise_is_filterpys():
+    for dt in (1 / 80, 0.0125 + 1e-9, 0.1, 2.0):
+        np.testing.assert_allclose(
+            q_continuous_white_noise(dt, 3.5),
+            Q_continuous_white_noise(dim=2, dt=dt, spectral_density=3.5),
+            rtol=1e-12,
+            atol=0.0,
+        )
