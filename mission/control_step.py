@@ -38,30 +38,27 @@ from tetherkite.mission.path import PathPoint, desired, reference_velocity
 from tetherkite.mission.telemetry import LoadCellSample, VehicleState
 
 
-def world_floats(x: float, y: float, z: float) -> np.ndarray:
-    """A NED telemetry vector held as three floats (``VehicleState.pos_xyz``) in the paper's
-    frame W (``frames.ned_to_enu``'s bits); NaN until the vehicle has reported it."""
-    if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
-        return np.array(frames.swap_enu_ned(x, y, z))
+def world_vector(xyz: tuple[float, float, float]) -> np.ndarray:
+    """A NED telemetry vector (``VehicleState.pos_xyz``, ``vel_xyz``) in the paper's frame W;
+    NaN until the vehicle has reported it."""
+    if all(math.isfinite(c) for c in xyz):
+        return frames.ned_to_enu(xyz)
     return np.full(3, np.nan)
 
 
 def _finite(v: np.ndarray) -> bool:
-    """All of a world_floats vector's components are finite (all finite or all NaN)."""
-    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+    return bool(np.isfinite(v).all())
 
 
 def paper_attitude(st: VehicleState) -> tuple[float, float, float]:
     """The vehicle's (φ, θ, ψ) of Eq. 3 from its MAVLink roll, pitch, yaw; NaN until reported."""
-    isfinite = math.isfinite
-    if not (isfinite(st.roll) and isfinite(st.pitch) and isfinite(st.yaw)):
+    if not all(math.isfinite(a) for a in (st.roll, st.pitch, st.yaw)):
         return (math.nan, math.nan, math.nan)
     return frames.attitude_paper_from_mavlink(st.roll, st.pitch, st.yaw)
 
 
 class StepOutput(NamedTuple):
-    """What one tick decided: the setpoints to send and everything the run log records
-    (immutable: a NamedTuple, built at 50 Hz for a fraction of a frozen dataclass's cost)."""
+    """What one tick decided: the setpoints to send and everything the run log records."""
 
     inputs: ControlInputs
     cmd: AttitudeCommand | None  # None: the force loop is not running yet
@@ -99,10 +96,8 @@ class ControlStep:
 
     def absorb(self, samples: list[LoadCellSample]) -> None:
         """Feed the rover's load-cell samples (force on the rover, NED) to the Kalman filter."""
-        swap, update = frames.swap_enu_ned, self.estimator.update
         for sample in samples:
-            # a sample's floats are finite (telemetry drops the rest): the plain NED -> W swap
-            update(sample.t, swap(*sample.force_xyz))
+            self.estimator.update(sample.t, frames.ned_to_enu(sample.force_xyz))
 
     def step(
         self,
@@ -126,8 +121,8 @@ class ControlStep:
             self.follow_length(winch.length)
         dt = 1.0 / cfg.control_hz
         force, force_rate = self.estimator.estimate(t)
-        drone_pos, drone_vel = world_floats(*drone.pos_xyz), world_floats(*drone.vel_xyz)
-        rover_pos, rover_vel = world_floats(*rover.pos_xyz), world_floats(*rover.vel_xyz)
+        drone_pos, drone_vel = world_vector(drone.pos_xyz), world_vector(drone.vel_xyz)
+        rover_pos, rover_vel = world_vector(rover.pos_xyz), world_vector(rover.vel_xyz)
         roll, pitch, yaw = paper_attitude(drone)
         rover_yaw = paper_attitude(rover)[2]
 
@@ -136,9 +131,7 @@ class ControlStep:
             ref_vel = reference_velocity(cfg.path, point, rover_pos)
         else:
             point, ref_vel = None, np.zeros(2)
-        # (ref_vel - last) / dt per component, in plain floats: the same operations
-        (rx, ry), (lx, ly) = ref_vel.tolist(), self._last_ref_vel.tolist()
-        ref_acc = ((rx - lx) / dt, (ry - ly) / dt)
+        ref_acc = (ref_vel - self._last_ref_vel) / dt
         self._last_ref_vel = ref_vel
 
         inputs = ControlInputs(
@@ -150,8 +143,8 @@ class ControlStep:
             drone_yaw=yaw,
             rover_pos=rover_pos,
             rover_vel=rover_vel,
-            rover_ref_vel=np.array([rx, ry, 0.0]),
-            rover_ref_acc=np.array([ref_acc[0], ref_acc[1], 0.0]),
+            rover_ref_vel=np.append(ref_vel, 0.0),
+            rover_ref_acc=np.append(ref_acc, 0.0),
             drone_attitude=np.array([roll, pitch, yaw]) if math.isfinite(yaw) else None,
         )
         # PX4's thrust setpoint is linear in the collective: F = thrust * F_max, and the vehicle

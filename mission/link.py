@@ -27,7 +27,6 @@ from tetherkite.common.mavlink_codec import FieldMessage
 from tetherkite.common.transport import UDP
 
 _STAMP = struct.Struct(">Q").pack
-_pack_fields = mavlink_codec.pack_fields
 
 
 class TlogWriter:
@@ -140,9 +139,9 @@ class MavLink(MavlinkEndpoint):
         """Pack ``msg`` (a pymavlink message, or a :class:`mavlink_codec.FieldMessage`: packed
         from its fields, the same frame without the message object), log it, send it."""
         if type(msg) is FieldMessage:
-            frame = _pack_fields(self.mav, *msg)
+            frame = mavlink_codec.pack_fields(self.mav, *msg)
         else:
-            frame = mavlink_codec.pack(msg, self.mav)  # msg.pack(self.mav)'s bytes, at less cost
+            frame = mavlink_codec.pack(msg, self.mav)  # the bytes of msg.pack(self.mav)
         # each frame its own sequence number, as mav.send would give it: PX4 counts lost
         # frames by the gaps (a constant 0 would read as heavy loss)
         self.mav.seq = (self.mav.seq + 1) % 256

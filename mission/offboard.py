@@ -176,8 +176,7 @@ class OffboardMission:
         try:
             self.vehicles.close()
         finally:
-            # the run log holds up to FLUSH_EVERY_S of rows in memory: written out whatever the
-            # links did on closing
+            # the run log's buffered rows are written out whatever the links did on closing
             for f in (self._log, self._tlog):
                 if f is not None:
                     f.close()

@@ -22,8 +22,7 @@ from tetherkite.mission.config import PathConfig
 
 
 class PathPoint(NamedTuple):
-    """Desired position and velocity of the rover at one time, W frame (x, y) (immutable: a
-    NamedTuple, built at 50 Hz for a fraction of a frozen dataclass's cost)."""
+    """Desired position and velocity of the rover at one time, W frame (x, y)."""
 
     pos: np.ndarray
     vel: np.ndarray
@@ -75,11 +74,7 @@ def reference_velocity(cfg: PathConfig, point: PathPoint, rover_pos: np.ndarray)
     px, py = float(rover_pos[0]), float(rover_pos[1])
     rx, ry = reference_velocity_xy(px, py, goal, goal_rate, kp, kd)
     ref = np.array((rx, ry))
-    if abs(rx) + abs(ry) < cfg.max_speed:
-        # the rounded |vx| + |vy| under the limit: so is the exact sum (rounding is monotonic),
-        # and |v| <= that sum, so hypot (within an ulp) is not above it; NaN, inf fall through
-        return ref
-    speed = float(np.hypot(rx, ry))  # the same ufunc (libm hypot) on the same two doubles
+    speed = math.hypot(rx, ry)
     if speed > cfg.max_speed:
         ref = ref * (cfg.max_speed / speed)
     return ref

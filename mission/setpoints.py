@@ -50,7 +50,7 @@ def attitude_target(
     """SET_ATTITUDE_TARGET for the paper attitude (φ, θ, ψ) [rad], thrust 0..1, yaw rate [rad/s,
     counter-clockwise about Z_W] or None, as its class and constructor arguments (the link packs
     them without the message object; ``.message()`` builds it)."""
-    q = list(frames.attitude_target_quaternion_floats(*attitude))
+    q = frames.attitude_target_quaternion(*attitude).tolist()
     if yaw_rate is None:
         mask, body_yaw_rate = _ATTITUDE_MASK_NO_YAW_RATE, 0.0
     else:
@@ -67,8 +67,6 @@ def attitude_target(
 def rover_velocity_target(boot_ms: int, target: tuple[int, int], velocity_w) -> FieldMessage:
     """SET_POSITION_TARGET_LOCAL_NED asking the rover for a plane velocity given in W [m/s], as
     its class and constructor arguments (see :func:`attitude_target`)."""
-    w = (float(velocity_w[0]), float(velocity_w[1]), 0.0)
-    # enu_to_ned's check and floats, without its arrays
-    north, east, _ = frames.swap_enu_ned(*frames.vec3_floats(w, "enu vector"))
+    north, east, _ = frames.enu_to_ned((velocity_w[0], velocity_w[1], 0.0)).tolist()
     fields = local_ned_plane_target(boot_ms, *target, VELOCITY_ONLY_MASK, vx=north, vy=east)
     return FieldMessage((_SET_POSITION_TARGET_LOCAL_NED, fields))

@@ -38,16 +38,10 @@ HANDLED = (
 HANDLED_IDS = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{kind}") for kind in HANDLED)
 
 
-#: PX4 mode name per (main, sub) byte pair of custom_mode (at most 65536 short strings)
-_MODE_NAMES: dict[int, str] = {}
-
-
 @dataclass
 class LoadCellSample:
-    """One raw DEBUG_VECT "TETHER" sample: sim/vehicle time (s) and force on the rover, NED (N).
-
-    The force is kept as the three finite floats DEBUG_VECT carried (``force_xyz``); the array
-    ``force_ned`` is built only when read (the control tick reads the floats)."""
+    """One raw DEBUG_VECT "TETHER" sample: sim/vehicle time (s) and force on the rover, NED (N),
+    as the three finite floats DEBUG_VECT carried (``force_xyz``)."""
 
     t: float
     force_xyz: tuple[float, float, float]
@@ -72,8 +66,7 @@ class VehicleState:
     rollspeed: float = math.nan
     pitchspeed: float = math.nan
     yawspeed: float = math.nan
-    # local position, NED, as LOCAL_POSITION_NED's floats (x, y, z) and (vx, vy, vz): the
-    # arrays pos_ned and vel_ned are built only when read (most messages are never read)
+    # local position, NED, as LOCAL_POSITION_NED's floats (x, y, z) and (vx, vy, vz)
     position_t: float = -math.inf
     pos_xyz: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     vel_xyz: tuple[float, float, float] = (math.nan, math.nan, math.nan)
@@ -108,12 +101,7 @@ class VehicleState:
 
     @property
     def mode(self) -> str:
-        # the name depends on custom_mode's main and sub mode bytes only: cached per pair
-        key = (self.custom_mode >> 16) & 0xFFFF
-        name = _MODE_NAMES.get(key)
-        if name is None:
-            name = _MODE_NAMES[key] = Mode.from_custom_mode(self.custom_mode).name
-        return name
+        return Mode.from_custom_mode(self.custom_mode).name
 
     def _fresh(self, last: float, now: float) -> bool:
         """True if `now` is newer than `last`; detects a vehicle restart (big jump back)."""
@@ -140,22 +128,19 @@ class VehicleState:
             self.custom_mode = msg.custom_mode
         elif kind == "ATTITUDE":
             t = msg.time_boot_ms / 1e3
-            # newer (the common case) without the call; _fresh judges the rest
-            if t > self.attitude_t or self._fresh(self.attitude_t, t):
+            if self._fresh(self.attitude_t, t):
                 self.attitude_t = t
                 self.roll, self.pitch, self.yaw = msg.roll, msg.pitch, msg.yaw
                 self.rollspeed, self.pitchspeed = msg.rollspeed, msg.pitchspeed
                 self.yawspeed = msg.yawspeed
-                if t > self.time_s:  # max(self.time_s, t)
-                    self.time_s = t
+                self.time_s = max(self.time_s, t)
         elif kind == "LOCAL_POSITION_NED":
             t = msg.time_boot_ms / 1e3
-            if t > self.position_t or self._fresh(self.position_t, t):
+            if self._fresh(self.position_t, t):
                 self.position_t = t
                 self.pos_xyz = (float(msg.x), float(msg.y), float(msg.z))
                 self.vel_xyz = (float(msg.vx), float(msg.vy), float(msg.vz))
-                if t > self.time_s:  # max(self.time_s, t)
-                    self.time_s = t
+                self.time_s = max(self.time_s, t)
         elif kind == "DEBUG_VECT":
             if msg.name.rstrip("\x00") != "TETHER":
                 return
@@ -164,7 +149,7 @@ class VehicleState:
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 self.stale_dropped += 1
                 return
-            if t > self.loadcell_t or self._fresh(self.loadcell_t, t):
+            if self._fresh(self.loadcell_t, t):
                 self.loadcell_t = t
                 sample = LoadCellSample(t, (x, y, z))
                 self.pending_samples.append(sample)
@@ -178,8 +163,7 @@ class VehicleState:
                     self.stale_dropped += 1
                     return
             self.marker_ms = msg.time_boot_ms
-            if t > self.time_s:  # max(self.time_s, t)
-                self.time_s = t
+            self.time_s = max(self.time_s, t)
         elif kind == "PARAM_VALUE":
             self.params[msg.param_id.rstrip("\x00")] = float(msg.param_value)
         elif kind == "COMMAND_ACK":

@@ -103,11 +103,10 @@ class Vehicles:
         ready = None
         if timeout != 0.0:
             ready = select.select(list(self.links.values()), [], [], max(0.0, timeout))[0]
-        handle = self._handle
         for name, link in self.links.items():
             if ready is None or link in ready:
                 for msg in link.poll(READ_IDS):
-                    handle(name, msg)
+                    self._handle(name, msg)
 
     def _handle(self, name: str, msg) -> None:
         st = self.state[name]

@@ -1,4 +1,4 @@
-"""§3.2, §4, §5.2 laws (issue 5, item 1) and the past-the-paper estimators vs their equations."""
+"""§3.2, §4, §5.2 laws and the past-the-paper estimators vs their equations."""
 
 import math
 
