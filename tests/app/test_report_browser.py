@@ -28,6 +28,8 @@ from tetherkite.app.report import command as report
 from tetherkite.app.run import command as run
 from tetherkite.app.run.criteria import format_value
 
+pytestmark = pytest.mark.slow
+
 FPS = 25.0
 TIMELINE_JS = """const out = {frame: +document.getElementById('timeline').dataset.frame, grids: {},
   sentences: {}};

@@ -22,6 +22,7 @@ BAD = Path(__file__).parents[1] / "data" / "bad_scenarios"
 
 
 @pytest.mark.parametrize("name", ["tether-negative-stiffness", "unknown-top-key", "not-toml"])
+@pytest.mark.slow
 def test_run_exits_2_on_a_bad_file_and_writes_nothing(smoke_run, tmp_path, capsys, name):
     out = tmp_path / "run"
     assert run.main([str(BAD / f"{name}.toml"), "--out", str(out), "--no-progress"]) == 2
@@ -69,6 +70,7 @@ def smoke_run(tmp_path_factory):
     return out, proc
 
 
+@pytest.mark.slow
 def test_run_folder_holds_every_artifact(smoke_run):
     out, proc = smoke_run
     for name in ("scenario.toml", "telemetry.tlog", "log.csv", "explain.jsonl", "truth.npz",
@@ -83,6 +85,7 @@ def test_run_folder_holds_every_artifact(smoke_run):
         assert {"name", "value", "limit", "passed"} <= set(c)
 
 
+@pytest.mark.slow
 def test_log_csv_has_the_contract_columns_and_one_row_per_tick(smoke_run):
     from tetherkite.mission.runlog import CSV_COLUMNS
 
@@ -96,6 +99,7 @@ def test_log_csv_has_the_contract_columns_and_one_row_per_tick(smoke_run):
     assert np.allclose(np.diff(t), 1 / 50, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_tlog_parses_and_holds_both_vehicles(smoke_run):
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
@@ -112,6 +116,7 @@ def test_tlog_parses_and_holds_both_vehicles(smoke_run):
     assert {"HEARTBEAT", "SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED"} <= types
 
 
+@pytest.mark.slow
 def test_videos_decode_with_the_expected_frame_count_and_size(smoke_run):
     out, _ = smoke_run
     with np.load(out / "truth.npz") as truth:
@@ -130,6 +135,7 @@ def test_videos_decode_with_the_expected_frame_count_and_size(smoke_run):
         assert shape == (120, 160, 3), name
 
 
+@pytest.mark.slow
 def test_check_exits_2_on_a_bad_file_else_its_exit_code_follows_the_criteria(tmp_path, capsys):
     out = tmp_path / "check"
     bad = str(BAD / "control-rate-zero.toml")

@@ -7,6 +7,9 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow
 
 
 def _run(out):

@@ -18,6 +18,8 @@ from tests.app.test_plots_criteria import synthetic_run
 from tests.helpers.browser import chromium
 from tetherkite.app.video import command as video
 
+pytestmark = pytest.mark.slow
+
 STATE_JS = """const v = document.getElementById('v');
 return {ready: v.readyState, error: v.error ? v.error.code : null, w: v.videoWidth,
         h: v.videoHeight, t: v.currentTime, paused: v.paused};"""

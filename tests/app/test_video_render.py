@@ -62,6 +62,7 @@ def _read(path):
     return info, frames
 
 
+@pytest.mark.slow
 def test_mp4_is_h264_yuv420p_faststart_with_every_frame(tmp_path):
     # a folder without truth.npz: refused, nothing written (the render below writes there)
     assert video.main([str(tmp_path), "--no-progress"]) == 2
@@ -90,6 +91,7 @@ def test_mp4_is_h264_yuv420p_faststart_with_every_frame(tmp_path):
     assert result.renderer in ("egl", "tiny")
 
 
+@pytest.mark.slow
 def test_webm_on_request_is_vp9_with_every_frame(tmp_path):
     synthetic_run(tmp_path, "smoke", duration=0.5)
     out = tmp_path / "out"
@@ -101,6 +103,7 @@ def test_webm_on_request_is_vp9_with_every_frame(tmp_path):
     assert _read(out / "video.mp4")[0]["codec"] == "h264"
 
 
+@pytest.mark.slow
 def test_terminal_shows_no_native_banners_they_go_to_render_log(tmp_path):
     synthetic_run(tmp_path, "smoke", duration=0.3)
     proc = subprocess.run(

@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from tests.autopilot.test_offboard import q_from_zyx, running_sim, stream  # noqa: F401
 from tetherkite.common.px4_modes import LAND
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(120)]
 
 
 def test_setpoint_loss_levels_and_descends_gently(running_sim):  # noqa: F811

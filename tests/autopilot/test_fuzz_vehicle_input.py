@@ -29,7 +29,7 @@ from tests.helpers.probe import Probe
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.harness.simulator import Simulator
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
 BURST = 200  # datagrams between reads: well inside a default 208 kB socket buffer
 HYPOTHESIS_EXAMPLES = 1500

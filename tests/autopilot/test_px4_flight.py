@@ -25,7 +25,7 @@ from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.common.geodesy import GeodeticOrigin
 from tetherkite.common.px4_modes import LAND, LOITER, OFFBOARD, AutoSubMode, MainMode, Mode
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
 NAN = math.nan
 TAKEOFF = Mode(MainMode.AUTO, AutoSubMode.TAKEOFF)

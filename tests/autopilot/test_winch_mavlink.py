@@ -176,6 +176,7 @@ def test_a_do_winch_past_a_limit_is_denied_with_a_statustext(rover, length, rate
     assert rover.sim.state.winch.length > 5.2
 
 
+@pytest.mark.slow
 def test_relative_length_relax_and_unsupported_actions(rover):
     ack, _ = rover.do_winch(mav.WINCH_RELATIVE_LENGTH_CONTROL, length=-1.5, rate=0.25)
     assert ack.result == mav.MAV_RESULT_ACCEPTED

@@ -42,6 +42,7 @@ def pipelined(tmp_path_factory) -> Path:
     return _variant(tmp_path_factory.mktemp("scen"), "paper-fuzzy-pipelined", 1)
 
 
+@pytest.mark.slow
 def test_pipelined_paper_fuzzy_passes_its_expect_over_udp(pipelined, tmp_path):
     summary = execute(
         load_scenario(pipelined), tmp_path / "run", video=False, progress=False, transport="udp"
@@ -52,6 +53,7 @@ def test_pipelined_paper_fuzzy_passes_its_expect_over_udp(pipelined, tmp_path):
     assert {"tension_band", "tether_angle_band_deg"} <= names  # the paper's §6.1 figures
 
 
+@pytest.mark.slow
 def test_pipelined_run_is_reproducible_and_the_same_in_memory(pipelined, tmp_path):
     _fly(pipelined, tmp_path / "udp1", "udp")
     _fly(pipelined, tmp_path / "udp2", "udp")
@@ -62,6 +64,7 @@ def test_pipelined_run_is_reproducible_and_the_same_in_memory(pipelined, tmp_pat
     assert _files(tmp_path / "memory") == first
 
 
+@pytest.mark.slow
 def test_latency_zero_is_the_default_protocol_and_one_changes_the_flight(tmp_path):
     zero = _variant(tmp_path, "paper-fuzzy-latency0", 0)
     one = _variant(tmp_path, "paper-fuzzy-latency1", 1)
@@ -73,6 +76,7 @@ def test_latency_zero_is_the_default_protocol_and_one_changes_the_flight(tmp_pat
     assert _files(tmp_path / "one")["truth.npz"] != _files(tmp_path / "default")["truth.npz"]
 
 
+@pytest.mark.slow
 def test_a_client_that_stops_is_timed_out_once_and_the_same_in_memory(tmp_path):
     """offboard-loss, shortened and pipelined: the client stops at 4 s; the simulator, holding
     the next tick's telemetry, times the vehicles out once (over UDP after 2 s of wall time, in

@@ -12,8 +12,12 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from tetherkite.app.run.command import free_udp_ports
 from tetherkite.harness.simulator import REALTIME_REBASE_S
+
+pytestmark = pytest.mark.slow
 
 STOP_LINE = re.compile(r"rebased (\d+) times \(([\d.]+) s skipped\), wall drift (-?[\d.]+) ms")
 

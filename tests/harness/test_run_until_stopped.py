@@ -12,12 +12,15 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tests.helpers.wait import wait_until
 from tetherkite.app.run.command import free_udp_ports
 from tetherkite.app.scenario import load_scenario
 from tetherkite.common.endpoint import LOOPBACK, read_datagram, udp_socket
+
+pytestmark = pytest.mark.slow
 
 PY = [sys.executable, "-m", "tetherkite"]
 STOPPED = re.compile(r"sim: stopped at t=([0-9.]+) s")

@@ -14,10 +14,13 @@ import os
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from tests.helpers.scenarios import COMPARED, scenario_variant
 from tests.helpers.scenarios import fly as _fly
 from tetherkite.app.scenario import scenario_path
+
+pytestmark = pytest.mark.slow
 
 
 def _frame_types(tlog: Path) -> list[int]:

@@ -10,7 +10,7 @@ import pytest
 
 from tetherkite.autopilot.params import AutopilotParams
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(120)]
 
 
 def test_mavproxy_sees_reads_arms_and_changes_mode(tmp_path, sim_rig, udp_ports):

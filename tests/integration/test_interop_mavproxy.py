@@ -31,7 +31,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from tests.helpers.interop import ground_station, mavsdk_link
 from tetherkite.common.px4_modes import Mode
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(120)]
 
 DO_SET_MODE = mavlink2.MAV_CMD_DO_SET_MODE
 ARM_DISARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM

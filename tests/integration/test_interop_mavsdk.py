@@ -94,6 +94,7 @@ def _sideways(north: float, east: float, metres: float) -> tuple[float, float]:
     return -east / r * metres, north / r * metres
 
 
+@pytest.mark.slow
 def test_mavsdk_examples_flow_on_ground_start(tmp_path):
     """On `ground-start`, as MAVSDK's examples do: health_all_ok() within 20 s; arm; takeoff to
     2.5 m (MIS_TAKEOFF_ALT); set_position_ned then start() at once; reach a point 1.5 m away

@@ -18,9 +18,12 @@ from pathlib import Path
 
 import numpy as np
 import psutil
+import pytest
 
 from tetherkite.app.run.command import free_udp_ports
 from tetherkite.app.scenario import scenario_path
+
+pytestmark = pytest.mark.slow
 
 PY = [sys.executable, "-m", "tetherkite"]
 RUN_S = 60.0

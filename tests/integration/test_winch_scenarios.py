@@ -18,7 +18,7 @@ from tests.helpers.scenarios import tetherkite_run
 from tetherkite.app.run.criteria import load_truth, tension, tether_angle
 from tetherkite.common.px4_modes import LAND, OFFBOARD
 
-pytestmark = pytest.mark.timeout(180)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 
 
 def _run(name: str, out) -> dict:

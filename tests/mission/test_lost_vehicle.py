@@ -5,8 +5,12 @@ import signal
 import subprocess
 import time
 
+import pytest
+
 from tests.helpers.sim_and_mission import sim_and_mission
 from tests.helpers.wait import wait_until
+
+pytestmark = pytest.mark.slow
 
 
 def test_client_exits_when_the_vehicles_fall_silent(tmp_path):

@@ -65,7 +65,7 @@ def test_pull_test_stiffness_is_EA_over_l_within_5_percent(length):
     assert k_est == pytest.approx(EA / length, rel=0.05), f"K({length}) measured {k_est:.2f} N/m"
 
 
-@pytest.mark.parametrize("segments", [5, 10, 20, 40])
+@pytest.mark.parametrize("segments", [5, 10, 20, pytest.param(40, marks=pytest.mark.slow)])
 def test_reel_in_at_max_speed_stays_finite_at_every_N(segments):
     """8 m -> 2 m at 1 m/s (ramped at 2 m/s^2) against a steady 6 N pull on the free drone:
     every point stays finite, the pin at the drone holds within 5 mm, the chain keeps its

@@ -76,6 +76,7 @@ def test_low_altitude_intensities_and_scales():
 
 
 @pytest.mark.parametrize("axis", ["u", "v", "w"])
+@pytest.mark.slow
 def test_dryden_standard_deviation_and_correlation_time(axis):
     """Long run (4000 correlation times): sample sigma within 10 % of the standard's; the
     longitudinal autocorrelation at lag L / V is exp(-1) (first-order Dryden)."""
