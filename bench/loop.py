@@ -1,8 +1,8 @@
 """Closed-loop speed and CPU cost: the paper's fuzzy scenario in lockstep, both transports, beside
 the bare world.
 
-Measured in this one run, interleaved (udp, memory, memory with writers inline, udp pipelined, bare;
-``--repeat`` times), on the same scenario's world:
+Measured in this one run, interleaved (udp, memory, udp pipelined, bare, and with ``--against``
+the older checkout's memory run; ``--repeat`` times), on the same scenario's world:
 
 - closed loop over UDP: `tetherkite sim --lockstep` and `tetherkite mission --lockstep` as two
   processes joined by MAVLink on loopback, timed from the moment the mission is up until the
@@ -11,13 +11,11 @@ Measured in this one run, interleaved (udp, memory, memory with writers inline, 
   ``[rates] client_latency_ticks = 1`` (docs/interfaces.md, "Lockstep protocol"), so the
   simulator steps tick k+1's physics while the client computes tick k;
 - closed loop in memory (the default of `tetherkite run`, `check` and sweeps): one process
-  running both over the in-memory transport (tetherkite.app.run.inprocess), timed from the moment its
-  modules are imported until the run has written its files; its client hands the formatting of
-  log.csv and explain.jsonl to a forked log writer process (tetherkite.mission.log_writer) and
-  its simulator the recording of the truth to a forked truth writer
-  (tetherkite.harness.truth_writer), whose CPU is counted with the run's;
-- the same with both writers inline, in the run's one process (``TETHERKITE_WRITERS=inline``, as
-  in a sweep's Dask workers): the writer processes' gain, side by side;
+  running both over the in-memory transport (tetherkite.app.run.inprocess), timed from the moment
+  its modules are imported until the run has written its files;
+- ``--against OLD_CHECKOUT``: the same in-memory run of an older checkout of tetherkite (its
+  ``tetherkite/`` folder first on ``PYTHONPATH``; the CPU of any process it forks counted with
+  it), run just before each memory run of this one, with the ratio new / old;
 - bare physics: the same `tetherkite.sim.world.World` stepped for the same sim time with constant
   rotor speeds and no controllers, no MAVLink, no processes.
 
@@ -25,20 +23,21 @@ CPU: ``sim_s_per_cpu_s`` is the scenario's simulated seconds per CPU second (use
 summed over every process of the run, start-up and imports included (getrusage of the waited-for
 children): what bounds a sweep on many cores.
 
-    python bench/loop.py [SCENARIO] [--repeat N] [--no-compile]
+    python bench/loop.py [SCENARIO] [--repeat N] [--no-compile] [--against OLD_CHECKOUT]
 
 Bytecode: an installed package has its modules' bytecode compiled (pip compiles at install), but
 an editable checkout under ``PYTHONDONTWRITEBYTECODE=1`` (as on this project's machine) compiles
 every module it imports at each process start, ~90 ms of CPU for our ~70 modules. So that the
-figures are an installed package's, the script first compiles the checkout's bytecode
-(``python -m compileall``, written to its ``__pycache__`` folders); ``--no-compile`` measures the
-checkout as it is.
+figures are an installed package's, the script first compiles the checkouts' bytecode
+(``python -m compileall``, written to their ``__pycache__`` folders); ``--no-compile`` measures
+them as they are.
 
 Prints a table (best and range of N), then as its last line, for the default (memory) path,
 `{"closed_loop_rtf": ..., "bare_physics_rtf": ..., "overhead_ratio": ..., "sim_s_per_cpu_s": ...,
-"segments": ..., "pipelined_udp_rtf": ..., "pipelined_udp_sim_s_per_cpu_s": ...,
-"writers_inline_rtf": ..., "writers_inline_sim_s_per_cpu_s": ...}` (best of N; the first five
-for the memory path).
+"segments": ..., "pipelined_udp_rtf": ..., "pipelined_udp_sim_s_per_cpu_s": ...}` (best of N;
+the first five for the memory path), with ``--against`` also ``"against_closed_loop_rtf"``,
+``"against_sim_s_per_cpu_s"`` (the older checkout's) and ``"closed_loop_rtf_ratio"``,
+``"sim_s_per_cpu_s_ratio"`` (this checkout's over the older one's).
 """
 
 from __future__ import annotations
@@ -53,22 +52,30 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from tetherkite.app.run.command import free_udp_ports
+from tetherkite.app.scenario import load_scenario, scenario_path
 
-from tetherkite.app.run.command import free_udp_ports  # noqa: E402
-from tetherkite.app.scenario import load_scenario, scenario_path  # noqa: E402
-from tetherkite.common.writer_process import ENV as WRITERS_ENV  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]  # this checkout
 
-# The memory path's process: imports first, says so, then runs (run_dir holds scenario.toml)
+# The memory path's process: imports first, says so, then runs (run_dir holds scenario.toml).
+# Either checkout's layout: the modules moved (tetherkite.app.run, tetherkite.harness).
 MEMORY_DRIVER = """
+import importlib
 import sys
 from pathlib import Path
-from tetherkite.common.startup import collector_paused
-with collector_paused():  # as `tetherkite run` imports them (tetherkite.common.startup)
-    import tetherkite.harness.simulator, tetherkite.mission.offboard  # noqa: F401
-    from tetherkite.app.run.inprocess import run_in_process
-    from tetherkite.app.scenario import load_scenario
+
+def first(*names):
+    for name in names:
+        try:
+            return importlib.import_module(name)
+        except ModuleNotFoundError:
+            pass
+    raise SystemExit(f"none of {names} in this checkout")
+
+first("tetherkite.harness.simulator", "tetherkite.autopilot.simulator")
+first("tetherkite.mission.offboard")
+run_in_process = first("tetherkite.app.run.inprocess", "tetherkite.app.inprocess").run_in_process
+from tetherkite.app.scenario import load_scenario
 run_dir = Path(sys.argv[1])
 scenario = load_scenario(run_dir / "scenario.toml")
 print("up", flush=True)
@@ -123,14 +130,15 @@ def pipelined_copy(scenario: Path, folder: Path) -> Path:
     return copy
 
 
-def memory_seconds(scenario: Path, folder: Path, inline: bool = False) -> tuple[float, float]:
-    """(wall s from the process's imports done to its end, CPU s of the process and of its writer
-    processes); ``inline``: no writer processes (TETHERKITE_WRITERS=inline)."""
+def memory_seconds(
+    scenario: Path, folder: Path, checkout: Path | None = None
+) -> tuple[float, float]:
+    """(wall s from the process's imports done to its end, CPU s of the process and of any it
+    forked); ``checkout``: the run of that checkout of tetherkite instead of this one."""
     cpu0 = _children_cpu()
     env = dict(os.environ)
-    env.pop(WRITERS_ENV, None)
-    if inline:
-        env[WRITERS_ENV] = "inline"
+    if checkout is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(checkout), *filter(None, [env.get("PYTHONPATH")])])
     run_dir = folder / "run"
     run_dir.mkdir()
     (run_dir / "scenario.toml").write_text(load_scenario(scenario).text, encoding="utf-8")
@@ -168,13 +176,13 @@ def bare_seconds(scenario: Path) -> float:
         world.close()
 
 
-PACKAGE_DIRS = ("autopilot", "common", "mission", "sim", "tetherkite")
+PACKAGE_DIRS = ("autopilot", "common", "harness", "mission", "sim", "tetherkite")
 
 
-def compile_bytecode() -> None:
-    """The checkout's bytecode, as an installed package has it (see the module doc)."""
-    # the real folders: compileall does not follow tetherkite/'s links to them
-    dirs = [str(ROOT / d) for d in PACKAGE_DIRS]
+def compile_bytecode(checkout: Path) -> None:
+    """A checkout's bytecode, as an installed package has it (see the module doc)."""
+    # the package folders themselves: compileall does not follow an older checkout's links
+    dirs = [str(checkout / d) for d in PACKAGE_DIRS if (checkout / d).is_dir()]
     subprocess.run([sys.executable, "-m", "compileall", "-q", *dirs], check=True)
 
 
@@ -183,28 +191,40 @@ def main() -> int:
     ap.add_argument("scenario", nargs="?", default="paper-fuzzy")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument(
-        "--no-compile", action="store_true", help="do not compile the checkout's bytecode first"
+        "--no-compile", action="store_true", help="do not compile the checkouts' bytecode first"
+    )
+    ap.add_argument(
+        "--against",
+        type=Path,
+        metavar="OLD_CHECKOUT",
+        help="also time the in-memory run of this older checkout, interleaved with this one's",
     )
     args = ap.parse_args()
+    against = None if args.against is None else args.against.resolve()
+    if against is not None and not (against / "tetherkite" / "__init__.py").is_file():
+        ap.error(f"--against: expected a tetherkite checkout, got {against}")
     if not args.no_compile:
-        compile_bytecode()
+        compile_bytecode(ROOT)
+        if against is not None:
+            compile_bytecode(against)
     scenario = scenario_path(args.scenario)
     scen = load_scenario(scenario)
     duration = scen.duration
     runs: dict[str, list[tuple[float, float]]] = {
         "udp": [],
+        "against": [],
         "memory": [],
-        "inline": [],
         "pipelined": [],
     }
     bare: list[float] = []
     for _ in range(max(1, args.repeat)):
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             runs["udp"].append(udp_seconds(scenario, Path(tmp)))
+        if against is not None:
+            with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
+                runs["against"].append(memory_seconds(scenario, Path(tmp), against))
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             runs["memory"].append(memory_seconds(scenario, Path(tmp)))
-        with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
-            runs["inline"].append(memory_seconds(scenario, Path(tmp), inline=True))
         with tempfile.TemporaryDirectory(prefix="tk-loop-") as tmp:
             copy = pipelined_copy(scenario, Path(tmp))
             runs["pipelined"].append(udp_seconds(copy, Path(tmp)))
@@ -215,13 +235,17 @@ def main() -> int:
     bytecode = "as it was" if args.no_compile else "compiled first (python -m compileall)"
     print(f"bytecode: {bytecode}")
     print(f"{'':<26}{'wall s':>8}{'real-time x (range)':>22}{'sim s / CPU s (range)':>24}")
+    if against is not None:
+        print(f"against: {against}")
     cases = (
         ("udp", "closed loop, udp (2 proc)"),
+        ("against", "closed loop, memory, old"),
         ("memory", "closed loop, memory"),
-        ("inline", "  the same, writers inline"),
         ("pipelined", "udp pipelined (latency 1)"),
     )
     for name, label in cases:
+        if not runs[name]:
+            continue
         walls, cpus = [w for w, _ in runs[name]], [c for _, c in runs[name]]
         rtf = [duration / w for w in walls]
         eff = [duration / c for c in cpus]
@@ -232,21 +256,28 @@ def main() -> int:
         )
     print(f"{'bare physics':<26}{min(bare):>8.2f}{bare_rtf:>9.1f}")
     closed_rtf, per_cpu = fig["memory"]
-    print(
-        json.dumps(
-            {
-                "closed_loop_rtf": round(closed_rtf, 2),
-                "bare_physics_rtf": round(bare_rtf, 2),
-                "overhead_ratio": round(bare_rtf / closed_rtf, 2),
-                "sim_s_per_cpu_s": round(per_cpu, 2),
-                "segments": scen.world.tether.segments,
-                "pipelined_udp_rtf": round(fig["pipelined"][0], 2),
-                "pipelined_udp_sim_s_per_cpu_s": round(fig["pipelined"][1], 2),
-                "writers_inline_rtf": round(fig["inline"][0], 2),
-                "writers_inline_sim_s_per_cpu_s": round(fig["inline"][1], 2),
-            }
+    out = {
+        "closed_loop_rtf": round(closed_rtf, 2),
+        "bare_physics_rtf": round(bare_rtf, 2),
+        "overhead_ratio": round(bare_rtf / closed_rtf, 2),
+        "sim_s_per_cpu_s": round(per_cpu, 2),
+        "segments": scen.world.tether.segments,
+        "pipelined_udp_rtf": round(fig["pipelined"][0], 2),
+        "pipelined_udp_sim_s_per_cpu_s": round(fig["pipelined"][1], 2),
+    }
+    if against is not None:
+        old_rtf, old_per_cpu = fig["against"]
+        print(
+            f"memory, new / old: real-time x {closed_rtf / old_rtf:.3f}, "
+            f"sim s / CPU s {per_cpu / old_per_cpu:.3f}"
         )
-    )
+        out |= {
+            "against_closed_loop_rtf": round(old_rtf, 2),
+            "against_sim_s_per_cpu_s": round(old_per_cpu, 2),
+            "closed_loop_rtf_ratio": round(closed_rtf / old_rtf, 3),
+            "sim_s_per_cpu_s_ratio": round(per_cpu / old_per_cpu, 3),
+        }
+    print(json.dumps(out))
     return 0
 
 

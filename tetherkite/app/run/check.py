@@ -43,13 +43,6 @@ def _one(scenario_ref: str, run_dir: str) -> dict[str, Any]:
     return summary
 
 
-def _writers_inline() -> None:
-    """A worker's runs write their logs and truth in their own process."""
-    from tetherkite.common.writer_process import ENV
-
-    os.environ[ENV] = "inline"
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = cli_options.parser("tetherkite check", __doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="*", help="packaged names or TOML files (default: all)")
@@ -71,13 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     root.mkdir(parents=True, exist_ok=True)
     jobs = max(1, args.jobs or os.cpu_count() or 1)
     results: dict[str, dict[str, Any]] = {}
-    workers = min(jobs, len(loaded))
-    # runs on every core: each writes its own logs and truth (writer processes per run would
-    # only add their CPU, with no core left idle for them; tetherkite.common.writer_process)
-    fills_cores = workers >= (os.cpu_count() or 1)
-    with ProcessPoolExecutor(
-        max_workers=workers, initializer=_writers_inline if fills_cores else None
-    ) as pool:
+    with ProcessPoolExecutor(max_workers=min(jobs, len(loaded))) as pool:
         futures = {}
         for k, (_ref, s) in enumerate(loaded):
             run_dir = root / f"{k:02d}-{s.name}"

@@ -26,16 +26,13 @@ The ground client still reads its own tables of the scenario file
 
 from __future__ import annotations
 
-import atexit
 import contextlib
-import gc
 import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from tetherkite.common.startup import collector_paused
 from tetherkite.common.transport import MemoryNetwork
 
 # The client's addresses on the memory network: PX4 SITL's offboard ports, as over UDP
@@ -45,24 +42,6 @@ PROGRESS_EVERY_S = 0.5  # wall seconds between progress reports
 
 class RunFailed(RuntimeError):
     """A run that could not finish (timed out)."""
-
-
-_exit_hooked = False
-
-
-def _skip_collection_at_exit() -> None:
-    """At interpreter exit, leave the objects still alive out of the cycle collector
-    (``gc.freeze`` in an atexit hook, once a process).
-
-    CPython's finalization runs full collections over every object left (~50k after a run:
-    pydantic, pymavlink, numpy), about 60 ms of CPU, only to free memory the OS takes back
-    anyway; refcounting still frees the rest as the modules are cleared, atexit hooks (the
-    truth spool's ``weakref.finalize``, logging) still run, and every file a run writes is
-    closed before ``run_in_process`` returns."""
-    global _exit_hooked
-    if not _exit_hooked:
-        _exit_hooked = True
-        atexit.register(gc.freeze)
 
 
 def run_in_process(
@@ -78,10 +57,9 @@ def run_in_process(
     ``mission_rc`` (0, or 1 when that side raised: its traceback is in its stderr file),
     ``wall_s``; and ``lockstep_timeouts``. ``on_progress(t, rtf)`` is called about twice a
     second of wall time; past ``timeout`` wall seconds :class:`RunFailed` is raised."""
-    with collector_paused():  # first use imports pybullet, pymavlink's dialect, the client
-        from tetherkite.harness.simulator import Simulator
-        from tetherkite.mission.offboard import OffboardMission
-        from tetherkite.mission.scenario_reader import load_mission_config
+    from tetherkite.harness.simulator import Simulator
+    from tetherkite.mission.offboard import OffboardMission
+    from tetherkite.mission.scenario_reader import load_mission_config
 
     run_dir = Path(run_dir)
     timeout = timeout if timeout is not None else 120.0 + 20.0 * scenario.duration
@@ -167,7 +145,6 @@ def run_in_process(
                 except Exception:  # noqa: BLE001 - as a process's exit code says it
                     sim_rc = 1
                     sim_log.write(traceback.format_exc())
-    _skip_collection_at_exit()
     return {
         "sim_rc": sim_rc,
         "mission_rc": mission_rc,
