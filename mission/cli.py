@@ -15,7 +15,6 @@ import sys
 from pathlib import Path
 
 from tetherkite.common import cli_options
-from tetherkite.common.startup import collector_paused
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -57,12 +56,11 @@ def _write_modules(path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     # Imported here so `--help` answers at once; none of these loads simulator code.
-    with collector_paused():  # tetherkite.common.startup
-        from tetherkite.common.config_errors import ScenarioError
-        from tetherkite.common.endpoint import LinkError
-        from tetherkite.common.signing import SigningKeyError
-        from tetherkite.mission.offboard import MissionError, OffboardMission
-        from tetherkite.mission.scenario_reader import load_mission_config
+    from tetherkite.common.config_errors import ScenarioError
+    from tetherkite.common.endpoint import LinkError
+    from tetherkite.common.signing import SigningKeyError
+    from tetherkite.mission.offboard import MissionError, OffboardMission
+    from tetherkite.mission.scenario_reader import load_mission_config
 
     try:
         cfg = load_mission_config(args.scenario)

@@ -11,8 +11,6 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 
-from tetherkite.common.startup import collector_paused
-
 Main = Callable[[list[str]], int]
 
 
@@ -122,8 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         known = ", ".join(COMMANDS)
         print(f"tetherkite: command: expected one of {known}, got {name!r}", file=sys.stderr)
         return 2
-    with collector_paused():  # the sub-command's imports (tetherkite.common.startup)
-        command = COMMANDS[name][0]()
+    command = COMMANDS[name][0]()
     return int(command(rest) or 0)
 
 
