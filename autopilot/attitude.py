@@ -16,8 +16,7 @@ from tetherkite.common.frames import wrap_pi
 class AttitudeTarget(NamedTuple):
     """Desired attitude in the paper's angles and desired angle rates (rad, rad/s).
 
-    Immutable; a named tuple rather than a frozen dataclass because the yaw-rate mode makes a
-    new one every physics step, and a tuple is several times cheaper to build."""
+    Immutable: a new target replaces the one in force."""
 
     phi: float = 0.0
     theta: float = 0.0
@@ -34,11 +33,11 @@ def pd_axes(
     k_p: tuple[float, float, float],
     k_d: tuple[float, float, float],
 ) -> tuple[float, float, float]:
-    """(d_omega_phi, d_omega_theta, d_omega_psi) of Eq. 30-32 in plain floats.
+    """(d_omega_phi, d_omega_theta, d_omega_psi) of Eq. 30-32.
 
     d_omega^phi = k^p_phi (phi^d - phi) + k^d_phi (phi_dot^d - phi_dot)   (30)
     d_omega^theta, d_omega^psi likewise (31, 32). The yaw error is wrapped to (-pi, pi] so that a
-    target across the +-pi seam turns the short way. The firmware calls this at the physics rate.
+    target across the +-pi seam turns the short way.
     """
     phi, theta, psi = eta
     p, q, r = eta_rate

@@ -84,8 +84,9 @@ class VehicleControl:
         """Home = the vehicle's position and heading now (its last state, ``state``)."""
         s = getattr(self, "state", None)
         if s is not None:
-            self.home_ned = frames.enu_to_ned(getattr(s, f"{self.kind}_pos"))
-            rows = frames.quat_xyzw_rows(getattr(s, f"{self.kind}_quat").tolist())
+            body = getattr(s, self.kind)  # the state's rover or drone (BodyState)
+            self.home_ned = frames.enu_to_ned(body.pos)
+            rows = frames.quat_xyzw_rows(body.quat)
             self.home_yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rows))[2]
 
     def request_mode(self, now: float, mode: Mode) -> tuple[Result, str]:

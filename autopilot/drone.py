@@ -136,6 +136,46 @@ def _nan3() -> np.ndarray:
     return np.full(3, np.nan)
 
 
+class RateGate:
+    """A task on sim time at ``hz``: ``due(now)`` is True once per period."""
+
+    def __init__(self, hz: float):
+        self.period = 1.0 / hz
+        self.next = -math.inf
+
+    def due(self, now: float) -> bool:
+        if now < self.next - 1e-9:
+            return False
+        self.next = now + self.period
+        return True
+
+
+class VelocityDerivative:
+    """d/dt of the NED velocity, low-passed at ``MPC_VELD_LP`` (PX4's vel_dot): the position
+    controller's D term and the land detector's specific force read ``value``."""
+
+    def __init__(self):
+        self.value = np.zeros(3)
+        self._vel: np.ndarray | None = None
+        self._t: float | None = None
+
+    def update(self, vel_ned: np.ndarray, now: float) -> None:
+        if self._vel is not None and now > self._t:
+            dt = now - self._t
+            a = dt / (dt + 1.0 / (2.0 * math.pi * MPC_VELD_LP))
+            self.value = self.value + a * ((vel_ned - self._vel) / dt - self.value)
+        self._vel, self._t = vel_ned, now
+
+
+@dataclass
+class AutoDisarm:
+    """Commander.cpp's handleAutoDisarm state: whether the drone has flown since it armed, and
+    since when it has been landed (None: not landed)."""
+
+    taken_off: bool = False
+    landed_since: float | None = None
+
+
 class DroneControl(VehicleControl):
     """The quadrotor's commander, flight modes, position and attitude loops and mixer.
 
@@ -161,56 +201,40 @@ class DroneControl(VehicleControl):
         self.target = AttitudeTarget()
         self.collective = 0.0
         self.state = None
-        self._psi_track: float | None = None
-        # what depends only on the setpoint (50 Hz), kept for the physics steps (240 Hz) using it
-        self._sp_cache: AttitudeSetpoint | None = None
-        self._sp_fixed: tuple = ()
-        self._sp_target: AttitudeTarget | None = None
-        self._sp_tilt = math.nan
-        self._vz_loop: VerticalSpeedLoop | None = None
-        self._hold: PositionHold | None = None
-        self._landed_since: float | None = None
         self.applied_setpoint_ms: int | None = None
         self.rotor_speeds: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
-        # the attitude of the last observed state, computed once for every consumer (control,
-        # preflight, telemetry): rotation rows R_enu_flu, paper angles eta, FLU body rates
+        # the attitude of the last observed state, for every consumer (control, preflight,
+        # telemetry): rotation rows R_enu_flu, paper angles eta, FLU body rates
         self.rot: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
         self.eta: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.rate_flu: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._psi_track: float | None = None  # psi^d integrated in yaw-rate mode
         # the tethered loops fly the failsafe and the airborne boot hold (module docstring)
         self._tethered = False
-        # PX4's position control: controller, mode task, takeoff handling, land detector
+        self._vz_loop: VerticalSpeedLoop | None = None
+        self._hold: PositionHold | None = None
+        self._tethered_landed_since: float | None = None
+        # PX4's position control: controller, mode task, its last output between cycles
         self._mpc = mpc_params(params, physics)
         self.pc = PositionControl(self._mpc)
+        self.pc_output = None
+        self._pc_gate = RateGate(POSITION_CONTROL_HZ)
+        self._pc_last: float | None = None
+        self._pc_target = AttitudeTarget()
+        self._vz_sp = math.nan  # the vertical velocity setpoint (NaN: not controlled)
+        self._vel_dot = VelocityDerivative()
         self._task = None
+        # what a takeoff or reposition request asked for, until its task is made
         self._takeoff_z: float | None = None
         self._takeoff_xy: tuple[float, float] | None = None
         self._goto: np.ndarray | None = None
         self.takeoff = TakeoffHandling()
+        # landing: PX4's land detector at the position-control rate, and auto-disarm
         self.land_detector = LandDetector(landed=True)
         self.landed = True
         self.landed_state = LandedState.ON_GROUND
-        self.pc_output = None
-        self._pc_next = -math.inf
-        self._pc_last: float | None = None
-        self._pc_target = AttitudeTarget()
-        self._vel_prev: tuple[float, float, float] | None = None
-        self._vel_t: float | None = None
-        self._acc_lp = np.zeros(3)
-        self._vz_sp = math.nan
-        self._ld_next = -math.inf
-        self._taken_off = False
-        self._landed_t: float | None = None
-        self._traj_sp: TrajectorySetpoint | None = None
-        self._traj_src: PositionTarget | None = None
-        # per-physics-step results kept while their inputs are the same objects: the collective
-        # of the attitude setpoint, omega^h of the collective
-        self._thr_sp: AttitudeSetpoint | None = None
-        self._thr_phys: DronePhysics | None = None
-        self._thr_f = 0.0
-        self._hover_f: float | None = None
-        self._hover_phys: DronePhysics | None = None
-        self._hover_w = 0.0
+        self._ld_gate = RateGate(POSITION_CONTROL_HZ)
+        self._disarm = AutoDisarm()
 
     def set_params(self, params: AutopilotParams) -> None:
         super().set_params(params)
@@ -222,13 +246,12 @@ class DroneControl(VehicleControl):
         """Latest WorldState (called after every physics step)."""
         first = self.state is None
         if first:
-            self.home_ned = frames.enu_to_ned(state.drone_pos)
+            self.home_ned = frames.enu_to_ned(state.drone.pos)
         self.state = state
-        # the float tuples of a StepView (no snapshot built at every physics step)
-        vehicles = state.vehicles
-        self.rot = rot = frames.quat_xyzw_rows(vehicles[5])
+        drone = state.drone
+        self.rot = rot = frames.quat_xyzw_rows(drone.quat)
         self.eta = frames.paper_euler_from_rows(rot)
-        self.rate_flu = frames.body_rate_flu_rows(rot, vehicles[7])
+        self.rate_flu = frames.body_rate_flu_rows(rot, drone.omega)
         if first:
             if self.params.start_airborne:
                 self.land_detector = LandDetector(landed=False)
@@ -274,7 +297,7 @@ class DroneControl(VehicleControl):
         or the current altitude + MIS_TAKEOFF_ALT when None (takeoff.cpp)."""
         if self.state is None:
             return Result.TEMPORARILY_REJECTED, "Takeoff denied: no position"
-        z_now = -float(self.state.drone_pos[2])
+        z_now = -self.state.drone.pos[2]
         text = ""
         if z_ned is None:
             z_ned = z_now - self.params.MIS_TAKEOFF_ALT
@@ -299,7 +322,7 @@ class DroneControl(VehicleControl):
         navigator does with a reposition triplet; NaN components keep the current ones."""
         if self.state is None or self.landed or not self.commander.armed:
             return Result.TEMPORARILY_REJECTED, "Reposition denied: not flying"
-        pos = frames.enu_to_ned(self.state.drone_pos)
+        pos = frames.enu_to_ned(self.state.drone.pos)
         t = np.asarray(target_ned, dtype=float)
         self._goto = np.where(np.isfinite(t), t, pos)
         result, text = self.commander.request_mode(now, LOITER)
@@ -319,8 +342,7 @@ class DroneControl(VehicleControl):
                 # armed in the air: start from hover (on the ground the takeoff handling
                 # keeps the thrust at zero until a takeoff)
                 self.collective = self.physics.mass * self.physics.gravity
-            self._taken_off = False
-            self._landed_t = None
+            self._disarm = AutoDisarm()
             if not (self.commander.mode == TAKEOFF and self._task is not None):
                 self._enter(self.commander.mode)  # (a takeoff asked for disarmed keeps its target)
         else:
@@ -340,9 +362,7 @@ class DroneControl(VehicleControl):
         if self._tethered and mode in (LAND, LOITER):
             self._vz_loop = VerticalSpeedLoop(self.physics.mass, p.vz_kp, p.vz_ki, f0)
             if mode == LOITER:
-                self._hold = PositionHold(
-                    np.asarray(s.drone_pos, float).copy(), g=self.physics.gravity
-                )
+                self._hold = PositionHold(np.array(s.drone.pos), g=self.physics.gravity)
         elif mode in AUTO_MODES:
             self._task = self._make_task(mode)
         self.target = AttitudeTarget(psi=self.eta[2])
@@ -351,7 +371,7 @@ class DroneControl(VehicleControl):
         return frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(self.rot))[2]
 
     def _make_task(self, mode: Mode):
-        pos = frames.enu_to_ned(self.state.drone_pos)
+        pos = frames.enu_to_ned(self.state.drone.pos)
         yaw = self._yaw_ned()
         if mode == TAKEOFF:
             xy = self._takeoff_xy or (pos[0], pos[1])
@@ -376,30 +396,28 @@ class DroneControl(VehicleControl):
         old = self.commander.mode
         for text in self.commander.update(now):
             self.notices.append(Notice(text, Severity.CRITICAL))
-        mode = self.commander.mode
-        if mode is not old and mode != old:  # identity first: per physics step
+        if self.commander.mode != old:
             self._tethered = True  # a failsafe: the tethered loops (module docstring)
             self._enter(self.commander.mode)
             if not self.commander.armed:
                 self._on_arm_change(False)
         if self.state is None:
             return
-        if now >= self._ld_next - 1e-9:
-            self._ld_next = now + 1.0 / POSITION_CONTROL_HZ
-            self._vel_step(self.state, now)
+        if self._ld_gate.due(now):
+            self._vel_dot.update(frames.enu_to_ned(self.state.drone.vel), now)
             self._detect_landing(now)
         if self._tethered and self.commander.armed and self.commander.mode == LAND:
             s = self.state
-            # the step's own floats (StepView.vehicles: drone vel 6), not the full snapshot
-            on_ground = bool(s.drone_contact_ground) and abs(float(s.vehicles[6][2])) < 0.2
+            on_ground = s.drone_contact_ground and abs(s.drone.vel[2]) < 0.2
             if on_ground:
-                self._landed_since = self._landed_since if self._landed_since else now
-                if now - self._landed_since > 0.5:
+                if not self._tethered_landed_since:
+                    self._tethered_landed_since = now
+                if now - self._tethered_landed_since > 0.5:
                     self.notices.append(Notice(self.commander.disarm("landed"), Severity.INFO))
                     self._on_arm_change(False)
-                    self._landed_since = None
+                    self._tethered_landed_since = None
             else:
-                self._landed_since = None
+                self._tethered_landed_since = None
         elif self._task is not None and isinstance(self._task, TakeoffTask) and self._task.done:
             # takeoff complete: the commander switches to Hold at the takeoff point
             target = self._task.target
@@ -409,15 +427,13 @@ class DroneControl(VehicleControl):
             self.notices.append(Notice("Takeoff complete, holding", Severity.INFO))
 
     def _detect_landing(self, now: float) -> None:
-        s = self.state
-        vel = s.vehicles[6]
-        vz = -float(vel[2])
-        vxy = math.hypot(float(vel[0]), float(vel[1]))
+        vx, vy, vz_up = self.state.drone.vel
+        vz = -vz_up  # NED
+        vxy = math.hypot(vx, vy)
         p, q, _ = self.rate_flu
         mt = self.physics.max_thrust
         thrust = self.collective / mt if self.commander.armed else 0.0
-        acc = self._acc_lp
-        f = math.sqrt(acc[0] ** 2 + acc[1] ** 2 + (acc[2] - self.physics.gravity) ** 2)
+        f = float(np.linalg.norm(self._vel_dot.value - (0.0, 0.0, self.physics.gravity)))
         inp = LandInputs(vz, vxy, self._vz_sp, thrust, math.hypot(p, q), f)
         hover = self._mpc.MPC_THR_HOVER
         landed = self.land_detector.update(now, inp, self.params, hover, self._mpc.MPC_THR_MIN)
@@ -427,8 +443,7 @@ class DroneControl(VehicleControl):
             self.landed_state = LandedState.ON_GROUND if landed else LandedState.IN_AIR
             return
         if not landed:
-            self._taken_off = True
-            self._landed_t = None
+            self._disarm = AutoDisarm(taken_off=True)
         task = self._task
         if landed:
             self.landed_state = LandedState.ON_GROUND
@@ -448,16 +463,17 @@ class DroneControl(VehicleControl):
     def _auto_disarm(self, now: float) -> None:
         """Commander.cpp handleAutoDisarm: landed for COM_DISARM_LAND after a takeoff, for
         COM_DISARM_PRFLT if it never took off (<= 0 disables each)."""
-        wait = self.params.COM_DISARM_LAND if self._taken_off else self.params.COM_DISARM_PRFLT
+        d = self._disarm
+        wait = self.params.COM_DISARM_LAND if d.taken_off else self.params.COM_DISARM_PRFLT
         if wait <= 0.0:
             return
-        if self._landed_t is None:
-            self._landed_t = now
-        if now - self._landed_t >= wait:
-            why = "landing" if self._taken_off else "auto preflight disarming"
+        if d.landed_since is None:
+            d.landed_since = now
+        if now - d.landed_since >= wait:
+            why = "landing" if d.taken_off else "auto preflight disarming"
             self.notices.append(Notice(self.commander.disarm(why), Severity.INFO))
             self._on_arm_change(False)
-            self._landed_t = None
+            d.landed_since = None
             if self.commander.mode in (LAND, RTL, TAKEOFF):
                 self.commander.mode = LOITER  # PX4's UserModeIntention::onDisarm
                 self._enter(LOITER)
@@ -473,25 +489,19 @@ class DroneControl(VehicleControl):
         eta = self.eta
         mode = self.commander.mode
         sp = self.setpoint
-        offboard = mode is OFFBOARD or mode == OFFBOARD  # identity first: per physics step
+        offboard = mode == OFFBOARD
         trajectory = offboard and self.trajectory is not None and self._offboard_is_trajectory()
         if offboard and sp is not None and not trajectory:
             tgt = self._offboard_target(sp, eta, dt)
             if sp.thrust is not None:
-                if sp is not self._thr_sp or phys is not self._thr_phys:
-                    # the collective of a setpoint, once (setpoints at 50 Hz, steps at 240 Hz)
-                    self._thr_sp, self._thr_phys = sp, phys
-                    self._thr_f = sp.thrust * phys.max_thrust
-                self.collective = self._thr_f
+                self.collective = sp.thrust * phys.max_thrust
             self.applied_setpoint_ms = sp.time_boot_ms
             self._vz_sp = math.nan
         elif self._vz_loop is not None and mode in (LAND, LOITER):
             vz_target = -self.params.land_speed
             phi_d = theta_d = 0.0
-            # the step's own floats (StepView.vehicles: drone pos 4, vel 6): no full snapshot
-            # built at every physics step of the failsafe
-            pos, vel = s.vehicles[4], s.vehicles[6]
-            vz = float(vel[2])
+            pos, vel = s.drone.pos, s.drone.vel
+            vz = vel[2]
             if mode == LOITER and self._hold is not None:
                 phi_d, theta_d, vz_target = self._hold.update(
                     pos, vel, eta[2], dt, self.params.max_tilt
@@ -508,12 +518,8 @@ class DroneControl(VehicleControl):
         self.target = tgt
         p = self.params
         d_phi, d_theta, d_psi = pd_axes(tgt, eta, self.rate_flu, p.k_eta_p, p.k_eta_d)
-        f = self.collective
-        if f is not self._hover_f or phys is not self._hover_phys:
-            # omega^h of a collective, once: the same float object gives the same bits
-            self._hover_w = hover_speed(f, phys.k_f)
-            self._hover_f, self._hover_phys = f, phys
-        self.rotor_speeds = mix_rotors(self._hover_w, d_phi, d_theta, d_psi, phys.max_rotor_speed)
+        omega_h = hover_speed(self.collective, phys.k_f)
+        self.rotor_speeds = mix_rotors(omega_h, d_phi, d_theta, d_psi, phys.max_rotor_speed)
         return self.rotor_speeds
 
     def _offboard_is_trajectory(self) -> bool:
@@ -522,42 +528,19 @@ class DroneControl(VehicleControl):
             OffboardFlags.ATTITUDE | OffboardFlags.BODY_RATE
         )
 
-    def _vel_step(self, s, now: float) -> None:
-        """The velocity derivative estimate at the position-control rate: PX4 feeds its
-        low-passed d/dt to the D term (MPC_VELD_LP) and the land detector reads it."""
-        # per axis in floats: numpy's element-wise operations in the same order (the same bits),
-        # one array for the result instead of five
-        vel = frames.swap_enu_ned(*frames.vec3_floats(s.vehicles[6], "enu vector"))
-        dt = 0.0 if self._vel_t is None else now - self._vel_t
-        prev = self._vel_prev
-        if prev is not None and dt > 0.0:
-            a = dt / (dt + 1.0 / (2.0 * math.pi * MPC_VELD_LP))
-            l0, l1, l2 = self._acc_lp.tolist()
-            self._acc_lp = np.array(
-                (
-                    l0 + a * ((vel[0] - prev[0]) / dt - l0),
-                    l1 + a * ((vel[1] - prev[1]) / dt - l1),
-                    l2 + a * ((vel[2] - prev[2]) / dt - l2),
-                )
-            )
-        self._vel_prev = vel
-        self._vel_t = now
-
     def _position_control(self, s, trajectory: bool) -> AttitudeTarget:
         """PX4's mc_pos_control at POSITION_CONTROL_HZ; between its cycles the physics steps
         fly its last attitude and thrust setpoint."""
         now = float(s.t)
-        if now < self._pc_next - 1e-9:
+        if not self._pc_gate.due(now):
             return self._pc_target
-        self._pc_next = now + 1.0 / POSITION_CONTROL_HZ
         dt = 0.04 if self._pc_last is None else now - self._pc_last
         self._pc_last = now
         dt = min(max(dt, 0.002), 0.04)  # PositionControl's dt, PX4 constrains it to 2..40 ms
-        vehicles = s.vehicles
-        pos = frames.enu_to_ned(vehicles[4])
-        vel = frames.enu_to_ned(vehicles[6])
+        pos = frames.enu_to_ned(s.drone.pos)
+        vel = frames.enu_to_ned(s.drone.vel)
         # acc_lp is d/dt of the NED velocity (PX4's vel_dot, for the D term)
-        est = VehicleState(pos, vel, self._acc_lp.copy(), self._yaw_ned())
+        est = VehicleState(pos, vel, self._vel_dot.value.copy(), self._yaw_ned())
         limits = Limits()
         if trajectory:
             sp = self._offboard_setpoint()
@@ -593,55 +576,33 @@ class DroneControl(VehicleControl):
         return self._pc_target
 
     def _offboard_setpoint(self) -> TrajectorySetpoint:
-        """The offboard PositionTarget as PX4's trajectory_setpoint (NaN = not controlled),
-        built once per setpoint."""
+        """The offboard PositionTarget as PX4's trajectory_setpoint (NaN = not controlled)."""
         pt = self.trajectory
-        if self._traj_src is not pt:
-            self._traj_src = pt
-            self._traj_sp = TrajectorySetpoint(
-                position=np.array(pt.position, dtype=float),
-                velocity=np.array(pt.velocity, dtype=float),
-                acceleration=np.array(pt.acceleration, dtype=float),
-                yaw=pt.yaw,
-                yawspeed=pt.yawspeed,
-            )
-        return self._traj_sp
+        return TrajectorySetpoint(
+            position=np.array(pt.position, dtype=float),
+            velocity=np.array(pt.velocity, dtype=float),
+            acceleration=np.array(pt.acceleration, dtype=float),
+            yaw=pt.yaw,
+            yawspeed=pt.yawspeed,
+        )
 
     def _offboard_target(self, sp: AttitudeSetpoint, eta, dt: float) -> AttitudeTarget:
+        """The AttitudeTarget of an offboard setpoint: its attitude clipped to max_tilt and its
+        roll and pitch rates, or, with the attitude ignored, the body rates integrated on the
+        held target; with a yaw rate, psi^d integrates psi_dot^d = -r_frd (FRD z is down)."""
         p_frd, q_frd, r_frd = sp.body_rates
+        phi_rate, theta_rate = p_frd or 0.0, -(q_frd or 0.0)
         if sp.q is not None:
-            max_tilt = self.params.max_tilt
-            if self._sp_cache is not sp or self._sp_tilt != max_tilt:
-                # a setpoint arrives at the control rate but is used at every physics step:
-                # its angles, clipped (MPC_TILTMAX_AIR may change any time), and rates, once
-                phi_d, theta_d, psi_d = frames.paper_euler_of_attitude_quaternion(sp.q)
-                self._sp_cache, self._sp_tilt = sp, max_tilt
-                self._sp_fixed = (
-                    min(max(phi_d, -max_tilt), max_tilt),
-                    min(max(theta_d, -max_tilt), max_tilt),
-                    psi_d,
-                    p_frd or 0.0,
-                    -(q_frd or 0.0),
-                )
-                self._sp_target = None
-            phi_c, theta_c, psi_d, phi_rate, theta_rate = self._sp_fixed
-            if r_frd is None:
-                self._psi_track = None
-                if self._sp_target is None:
-                    self._sp_target = AttitudeTarget(
-                        phi_c, theta_c, frames.wrap_pi(psi_d), phi_rate, theta_rate, 0.0
-                    )
-                return self._sp_target
+            phi_d, theta_d, psi_d = frames.paper_euler_of_attitude_quaternion(sp.q)
         else:
-            # attitude ignored: body rates only, integrated on the held target
-            max_tilt = self.params.max_tilt
-            phi_c = min(max(self.target.phi + (p_frd or 0.0) * dt, -max_tilt), max_tilt)
-            theta_c = min(max(self.target.theta - (q_frd or 0.0) * dt, -max_tilt), max_tilt)
+            phi_d = self.target.phi + phi_rate * dt
+            theta_d = self.target.theta + theta_rate * dt
             psi_d = self.target.psi - (r_frd or 0.0) * dt
-            phi_rate, theta_rate = p_frd or 0.0, -(q_frd or 0.0)
+        max_tilt = self.params.max_tilt
+        phi_c = min(max(phi_d, -max_tilt), max_tilt)
+        theta_c = min(max(theta_d, -max_tilt), max_tilt)
         psi_rate = 0.0
         if r_frd is not None:
-            # yaw-rate mode: psi_dot^d = -r_frd (FRD z is down); psi^d integrates it
             psi_rate = -r_frd
             if self._psi_track is None:
                 self._psi_track = eta[2]

@@ -28,10 +28,7 @@ FREEFALL_ACC = 2.0  # m/s^2, LNDMC_FFALL_THR's default
 class LandInputs(NamedTuple):
     """What one update reads: NED velocity [m/s], the vertical velocity setpoint (NaN when the
     vertical speed is not controlled), the collective thrust setpoint (0..1), roll/pitch rate
-    norm [rad/s] and the specific force magnitude [m/s^2].
-
-    Immutable; a named tuple rather than a frozen dataclass: one is built at every
-    position-control cycle, and a frozen dataclass's six ``object.__setattr__`` cost ~1 us."""
+    norm [rad/s] and the specific force magnitude [m/s^2]."""
 
     vz: float
     vxy: float

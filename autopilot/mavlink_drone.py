@@ -88,7 +88,6 @@ class DroneMavlink(MavlinkVehicle):
         self.commands[mavlink2.MAV_CMD_NAV_TAKEOFF] = self._cmd_nav_takeoff
         self.commands[mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH] = self._cmd_nav_return_to_launch
         self.commands[mavlink2.MAV_CMD_DO_REPOSITION] = self._cmd_do_reposition
-        self._euler_of = self._euler = None  # the rotation rows self._euler is of
 
     def _param_entries(self):
         physics = self.control.physics
@@ -154,13 +153,8 @@ class DroneMavlink(MavlinkVehicle):
 
     # -- telemetry out (each builder: the pymavlink constructor's arguments, vehicle.py) -------
     def _euler_ned_frd(self) -> tuple[float, float, float]:
-        """(roll, pitch, yaw) of the attitude in LOCAL_NED -> FRD, once per physics step's
-        rotation rows (a new tuple each step: ATTITUDE and the heading share it)."""
-        rot = self.control.rot
-        if rot is not self._euler_of:
-            self._euler = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))
-            self._euler_of = rot
-        return self._euler
+        """(roll, pitch, yaw) of the attitude in LOCAL_NED -> FRD."""
+        return frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(self.control.rot))
 
     def _msg_ATTITUDE(self):
         c = self.control
@@ -189,11 +183,11 @@ class DroneMavlink(MavlinkVehicle):
         s = self.control.state
         if s is None:
             return None
-        # the step's float tuples (StepView.vehicles: drone pos 4, vel 6), not the snapshot
-        vehicles = s.vehicles
-        p = frames.enu_to_ned_floats(vehicles[4])
-        v = frames.enu_to_ned_floats(vehicles[6])
-        return p, v, self._euler_ned_frd()[2]
+        return (
+            frames.enu_to_ned(s.drone.pos),
+            frames.enu_to_ned(s.drone.vel),
+            self._euler_ned_frd()[2],
+        )
 
     def health(self) -> int:
         """SYS_STATUS onboard_control_sensors_health (module docstring)."""

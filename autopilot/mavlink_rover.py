@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.autopilot.commander import Result
@@ -95,20 +96,11 @@ def winch_status_fields(t: float, winch, tension_n: float, limits) -> tuple:
 def tether_fields(sample) -> tuple:
     """DEBUG_VECT "TETHER"'s constructor arguments for one load-cell sample: its sim time, its
     force in NED [N]."""
-    x, y, z = frames.enu_to_ned_floats(sample.force)
+    x, y, z = frames.enu_to_ned(sample.force)
     return (b"TETHER", int(round(float(sample.t) * 1e6)), x, y, z)
 
 
 DEBUG_VECT = mavlink2.MAVLink_debug_vect_message
-
-
-def heading_ned(q) -> float:
-    """The yaw of ATTITUDE (LOCAL_NED -> FRD) of a pybullet quaternion (x, y, z, w) alone, the
-    same float operations: zyx_euler_from_rows(rows_enu_flu_to_ned_frd(quat_xyzw_rows(q)))[2]
-    is atan2(R_enu_flu[0][0], R_enu_flu[1][0]). A step's pose (GLOBAL_POSITION_INT's heading)
-    needs no full attitude, which only the slower ATTITUDE stream asks for."""
-    x, y, z, w = q
-    return math.atan2(1 - 2 * (y * y + z * z), 2 * (x * y + z * w))
 
 
 class RoverMavlink(MavlinkVehicle):
@@ -131,8 +123,7 @@ class RoverMavlink(MavlinkVehicle):
         super().__init__(control, sysid, tuple(ports), **kw)
         self.handlers["SET_POSITION_TARGET_LOCAL_NED"] = self._on_set_position_target
         self.commands[mavlink2.MAV_CMD_DO_WINCH] = self._cmd_do_winch
-        self._sample_sent = None
-        self._attitude_of = self._att = None  # the state self._att is _attitude() of
+        self._sample_sent = None  # the last load-cell sample sent
 
     def _param_entries(self):
         return rover_entries()
@@ -153,40 +144,25 @@ class RoverMavlink(MavlinkVehicle):
             fields = tether_fields(sample)
             for link in self.links:
                 link.send_fields(DEBUG_VECT, fields)
-        MavlinkVehicle.publish_due(self, now)  # not super(): a super object every physics step
+        super().publish_due(now)
 
     # -- telemetry out (each builder: the pymavlink constructor's arguments, vehicle.py) -------
-    def _attitude(self):
-        """(R_enu_flu rows, (roll, pitch, yaw) LOCAL_NED -> FRD) of the state, once per state
-        (ATTITUDE's; the pose's heading is :func:`heading_ned`, the same yaw). None before the
-        first state."""
-        s = self.control.state
-        if s is not self._attitude_of:
-            self._attitude_of = s
-            if s is None:
-                self._att = None
-            else:
-                # the step's float tuples (StepView.vehicles: rover quat 1), not the snapshot
-                rot = frames.quat_xyzw_rows(s.vehicles[1])
-                self._att = rot, frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))
-        return self._att
-
     def _msg_ATTITUDE(self):
-        att = self._attitude()
-        if att is None:
+        s = self.control.state
+        if s is None:
             return None
-        rot, (roll, pitch, yaw) = att
-        p, q, r = frames.body_rate_flu_rows(rot, self.control.state.vehicles[3])
+        rot = frames.quat_xyzw_rows(s.rover.quat)
+        roll, pitch, yaw = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))
+        p, q, r = frames.body_rate_flu_rows(rot, s.rover.omega)
         return (self.time_boot_ms, roll, pitch, yaw, p, -q, -r)
 
     def _pose_ned(self):
         s = self.control.state
         if s is None:
             return None
-        vehicles = s.vehicles  # rover pos 0, quat 1, vel 2
-        p = frames.enu_to_ned_floats(vehicles[0])
-        v = frames.enu_to_ned_floats(vehicles[2])
-        return p, v, heading_ned(vehicles[1])
+        rot = frames.quat_xyzw_rows(s.rover.quat)
+        heading = frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rot))[2]
+        return frames.enu_to_ned(s.rover.pos), frames.enu_to_ned(s.rover.vel), heading
 
     def _msg_SYS_STATUS(self):
         health = mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
@@ -204,8 +180,7 @@ class RoverMavlink(MavlinkVehicle):
         w = self.control.winch
         if w is None or s is None or s.winch is None:
             return None  # no winch fitted: nothing to report
-        r = s.tension_rover
-        tension = math.sqrt(float(r[0]) ** 2 + float(r[1]) ** 2 + float(r[2]) ** 2)
+        tension = float(np.linalg.norm(s.tension_rover))
         return winch_status_fields(float(s.t), s.winch, tension, w.limits)
 
     def _cmd_do_winch(self, cmd: Command, now: float) -> Answer:

@@ -35,16 +35,12 @@ def mix_rotors(
     omega_h: float, d_phi: float, d_theta: float, d_psi: float, max_rotor_speed: float
 ) -> tuple[float, float, float, float]:
     """Rotor speeds 1..4 [rad/s] = omega_h + the matrix above times the deviation, clipped to
-    [0, w_max], in plain floats (the firmware runs it at the physics rate; the matrix's entries
-    are 0 and +-1, so the sums below are its product exactly)."""
-    top = max_rotor_speed
-    w1 = omega_h + (d_psi - d_theta)
-    w2 = omega_h + (d_phi - d_psi)
-    w3 = omega_h + (d_theta + d_psi)
-    w4 = omega_h + (-d_phi - d_psi)
-    return (
-        0.0 if w1 < 0.0 else top if w1 > top else w1,
-        0.0 if w2 < 0.0 else top if w2 > top else w2,
-        0.0 if w3 < 0.0 else top if w3 > top else w3,
-        0.0 if w4 < 0.0 else top if w4 > top else w4,
+    [0, w_max] (the matrix's entries are 0 and +-1: each row is a sum of deviations)."""
+    speeds = (
+        omega_h + (d_psi - d_theta),
+        omega_h + (d_phi - d_psi),
+        omega_h + (d_theta + d_psi),
+        omega_h + (-d_phi - d_psi),
     )
+    w1, w2, w3, w4 = (min(max(w, 0.0), max_rotor_speed) for w in speeds)
+    return w1, w2, w3, w4

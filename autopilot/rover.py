@@ -67,14 +67,12 @@ class RoverControl(VehicleControl):
         self.wheels = (0.0, 0.0)
         self.braking = True  # brake() as the last control() found it (the wheels held)
         self.v_ref: tuple[float, float] = (0.0, 0.0)
-        self._sp_cache: PositionSetpoint | None = None
-        self._sp_world: tuple = (None, None)
         self.applied_setpoint_ms: int | None = None
 
     def observe(self, state) -> None:
         """Latest WorldState (called after every physics step)."""
         if self.state is None:
-            self.home_ned = frames.enu_to_ned(state.rover_pos)
+            self.home_ned = frames.enu_to_ned(state.rover.pos)
         self.state = state
         w = state.winch
         if w is not None and w.broken and self.tether_break is None:
@@ -118,8 +116,7 @@ class RoverControl(VehicleControl):
         c = self.commander
         if not c.armed:
             return True
-        mode = c.mode
-        return not (mode is OFFBOARD or mode == OFFBOARD)  # identity first: per physics step
+        return c.mode != OFFBOARD
 
     def control(self, dt: float) -> tuple[float, float]:
         """Wheel speeds (left, right) [rad/s] (runs at the physics rate)."""
@@ -130,15 +127,11 @@ class RoverControl(VehicleControl):
             self.v_ref = (0.0, 0.0)
             return self.wheels
         sp = self.setpoint
-        if sp is not self._sp_cache:
-            # NED -> W (ENU): (n, e) -> (e, n), once per setpoint, not per physics step
-            goal = None if sp.position is None else (sp.position[1], sp.position[0])
-            vel = None if sp.velocity is None else (sp.velocity[1], sp.velocity[0])
-            self._sp_cache, self._sp_world = sp, (goal, vel)
-        goal, vel = self._sp_world
+        # NED -> W (ENU) in the plane: (n, e) -> (e, n)
+        goal = None if sp.position is None else (sp.position[1], sp.position[0])
+        vel = None if sp.velocity is None else (sp.velocity[1], sp.velocity[0])
         p = self.params
-        vehicles = s.vehicles  # the float tuples of a StepView (no snapshot per physics step)
-        px, py, _ = vehicles[0]
+        px, py, _ = s.rover.pos
         if p.rover_law == "paper":
             v_ref = reference_velocity_xy(px, py, goal, vel, p.k_g_p, p.k_g_d)
         else:
@@ -146,7 +139,7 @@ class RoverControl(VehicleControl):
                 px, py, goal, vel, p.rover_speed_gain, p.rover_max_speed, p.rover_accept_radius
             )
         self.v_ref = v_ref
-        yaw = frames.paper_yaw_of_quat_xyzw(vehicles[1])
+        yaw = frames.paper_yaw_of_quat_xyzw(s.rover.quat)
         v, w = unicycle_command(v_ref, yaw, p.rover_heading_gain)
         ph = self.physics
         self.wheels = wheel_speeds(v, w, ph.wheel_radius, ph.track, ph.max_wheel_speed)

@@ -46,9 +46,7 @@ def unicycle_command(v_ref, yaw: float, k_heading: float, deadband: float = 1e-3
     if speed < deadband:
         return 0.0, 0.0
     e = wrap_pi(math.atan2(vy, vx) - yaw)
-    c = math.cos(e)
-    # max(0.0, c) without the call (the same float: 0.0 for c <= 0, -0.0 or NaN)
-    return speed * (c if c > 0.0 else 0.0), k_heading * e
+    return speed * max(math.cos(e), 0.0), k_heading * e
 
 
 def wheel_speeds(v: float, w: float, wheel_radius: float, track: float, max_wheel_speed: float):
@@ -56,8 +54,7 @@ def wheel_speeds(v: float, w: float, wheel_radius: float, track: float, max_whee
     so the larger one stays within ``max_wheel_speed`` (keeps the curvature)."""
     left = (v - w * track / 2.0) / wheel_radius
     right = (v + w * track / 2.0) / wheel_radius
-    a_left, a_right = abs(left), abs(right)
-    peak = a_right if a_right > a_left else a_left  # max(|left|, |right|) without the call
+    peak = max(abs(left), abs(right))
     if peak > max_wheel_speed:
         left *= max_wheel_speed / peak
         right *= max_wheel_speed / peak

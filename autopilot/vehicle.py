@@ -10,8 +10,7 @@ module sits beside commander and the controllers.
   constructor's arguments as a tuple (None while there is nothing to say), only when it is due or
   asked for, once per physics step however many links want it. A stream is packed straight from
   them (:func:`tetherkite.common.mavlink_codec.send_fields`: pymavlink's bytes, no message
-  object); :meth:`MavlinkVehicle.build` and REQUEST_MESSAGE make the message object. A physics
-  step at which no stream is due on any link costs one float compare.
+  object); :meth:`MavlinkVehicle.build` and REQUEST_MESSAGE make the message object.
   ``streamed`` lists the streams; each link has its own rates, PX4 SITL's defaults for its mode
   (:mod:`tetherkite.autopilot.streams`: the offboard port "onboard", the ground-station port
   "normal"). SET_MESSAGE_INTERVAL changes the rates of the link it arrives on only, REQUEST_MESSAGE
@@ -44,12 +43,11 @@ from pymavlink.dialects.v20 import common as mavlink2
 from tetherkite.autopilot.clock import SimClock
 from tetherkite.autopilot.commander import Result
 from tetherkite.autopilot.control import VehicleControl
-from tetherkite.autopilot.link import UNPACKABLE, UdpLink
+from tetherkite.autopilot.link import UdpLink
 from tetherkite.autopilot.param_encoding import from_wire, to_wire
 from tetherkite.autopilot.paramtable import ParamTable
 from tetherkite.autopilot.setpoints import InvalidSetpoint
-from tetherkite.autopilot.streams import DUE_TOLERANCE, StreamScheduler, link_mode, link_rates
-from tetherkite.common import mavlink_codec
+from tetherkite.autopilot.streams import StreamScheduler, link_mode, link_rates
 from tetherkite.common.geodesy import GeodeticOrigin
 from tetherkite.common.px4_modes import LAND, Mode
 
@@ -165,8 +163,6 @@ class MavlinkVehicle:
         if network is not None:  # a MemoryNetwork (tetherkite.common.transport): one process
             self._link_args["network"] = network
         self.links: list[UdpLink] = []
-        # the earliest due time of any stream on any link: the per-step early-out
-        self._next_due = -math.inf
         for i, p in enumerate(ports):
             if p:
                 self.add_link(p, i)
@@ -200,11 +196,8 @@ class MavlinkVehicle:
         self.last_invalid: str = ""
         self.last_setpoint_ms: int | None = None  # time_boot_ms of the last valid setpoint
         self._invalid_reported_at = -math.inf
-        self._notices = control.notices  # the control's queue itself: one lookup per step
+        self._notices = control.notices  # the control's queue (the same list for its life)
         self.now = 0.0
-        self._ms_now: float | None = None  # the sim time self._ms is time_boot_ms of
-        self._ms = 0
-        self._pose_of = self._pose = None  # the state self._pose is pose_ned() of
 
     def _param_entries(self):
         return []
@@ -213,25 +206,14 @@ class MavlinkVehicle:
         """A new link to ``dest_port``: PX4 mode and default streams of place ``link_id``."""
         mode = link_mode(link_id)
         link = UdpLink(dest_port, self.sysid, 1, link_id=link_id, mode=mode, **self._link_args)
-        link.streams = streams = StreamScheduler(link_rates(mode, self.streamed))
-        streams.on_change = self._stream_changed
-        self._stream_changed(streams.earliest)
+        link.streams = StreamScheduler(link_rates(mode, self.streamed))
         self.links.append(link)
         return link
-
-    def _stream_changed(self, earliest: float) -> None:
-        if earliest < self._next_due:
-            self._next_due = earliest
 
     # -- sending ---------------------------------------------------------------------------
     @property
     def time_boot_ms(self) -> int:
-        # every message of a physics step carries it: computed once per sim time
-        now = self.now
-        if now != self._ms_now:
-            self._ms = self.clock.ms_at(now)
-            self._ms_now = now
-        return self._ms
+        return self.clock.ms_at(self.now)
 
     def send(self, msg, link: UdpLink | None = None) -> None:
         for lk in [link] if link is not None else self.links:
@@ -275,30 +257,15 @@ class MavlinkVehicle:
         self.now = now
         if self._notices:
             self._send_notices()
-        if now + DUE_TOLERANCE < self._next_due:
-            return  # the common case at the physics rate: nothing due on any link
         built = {}
-        builders, classes = self.builders, self.classes
-        markers = self.lockstep_markers
-        next_due = math.inf
-        pack_and_send = mavlink_codec.send_fields
         for link in self.links:
-            streams = link.streams
-            for name in streams.due(now):
-                if markers and name == "SYSTEM_TIME":
+            for name in link.streams.due(now):
+                if self.lockstep_markers and name == "SYSTEM_TIME":
                     continue  # in lockstep SYSTEM_TIME is the tick marker, sent last, only then
-                if name in built:
-                    fields = built[name]
-                else:
-                    fields = built[name] = builders[name]()
-                if fields is not None:
-                    try:  # link.send_fields(...) inlined: one call less per message
-                        pack_and_send(link.mav, classes[name], fields)
-                    except UNPACKABLE:
-                        link.send_errors += 1
-            if streams.earliest < next_due:
-                next_due = streams.earliest
-        self._next_due = next_due
+                if name not in built:
+                    built[name] = self.builders[name]()
+                if built[name] is not None:
+                    link.send_fields(self.classes[name], built[name])
 
     def tick_marker(self, now: float) -> None:
         """SYSTEM_TIME carrying the tick time: the lockstep marker (sent last in a tick)."""
@@ -330,18 +297,13 @@ class MavlinkVehicle:
 
     # -- positions (the vehicle's edge says where its body is) -----------------------------
     def _pose_ned(self):
-        """(position, velocity) LOCAL_NED [m, m/s] as float tuples and the heading (NED yaw,
-        rad) of the last state; None before the first."""
+        """(position, velocity) LOCAL_NED [m, m/s] and the heading (NED yaw, rad) of the last
+        state; None before the first."""
         return None
 
     def pose_ned(self):
-        """:meth:`_pose_ned`, computed once per state (each physics step's state is a new
-        object; the streams of one step share it)."""
-        s = self.control.state
-        if s is not self._pose_of:
-            self._pose = self._pose_ned()
-            self._pose_of = s
-        return self._pose
+        """:meth:`_pose_ned` (the vehicle's edge says where its body is)."""
+        return self._pose_ned()
 
     def _home_global(self) -> tuple[float, float, float]:
         """Home's latitude, longitude [deg] and altitude [m AMSL]."""

@@ -4,12 +4,13 @@ ENU, SI units; quaternions x, y, z, w as pybullet)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from tetherkite.sim.loadcell import LoadCellSample
 
-__all__ = ["LoadCellSample", "StepView", "WinchState", "WorldState"]
+__all__ = ["BodyState", "LoadCellSample", "StepView", "WinchState", "WorldState"]
 
 #: ``WinchState.break_end``: where the tether parted
 BREAK_NONE, BREAK_ROVER_END, BREAK_DRONE_END = 0, 1, 2
@@ -37,6 +38,16 @@ class WinchState:
     break_end: int
 
 
+class BodyState(NamedTuple):
+    """A rigid body's base as pybullet reports it (world frame, plain floats): position [m],
+    quaternion (x, y, z, w), velocity [m/s] and angular velocity [rad/s]."""
+
+    pos: tuple[float, float, float]
+    quat: tuple[float, float, float, float]
+    vel: tuple[float, float, float]
+    omega: tuple[float, float, float]
+
+
 @dataclass(frozen=True)
 class WorldState:
     t: float
@@ -60,48 +71,54 @@ class WorldState:
     winch: WinchState | None = None
 
     @property
-    def vehicles(self) -> tuple:
-        """(rover pos, quat, vel, omega, drone pos, quat, vel, omega) as float sequences: what
-        ``StepView.vehicles`` holds, for code that reads either."""
-        return (
-            self.rover_pos.tolist(), self.rover_quat.tolist(), self.rover_vel.tolist(),
-            self.rover_omega.tolist(), self.drone_pos.tolist(), self.drone_quat.tolist(),
-            self.drone_vel.tolist(), self.drone_omega.tolist(),
-        )  # fmt: skip
+    def rover(self) -> BodyState:
+        """The rover's pose and velocities as a ``StepView`` holds them."""
+        return _body(self.rover_pos, self.rover_quat, self.rover_vel, self.rover_omega)
+
+    @property
+    def drone(self) -> BodyState:
+        """The drone's pose and velocities as a ``StepView`` holds them."""
+        return _body(self.drone_pos, self.drone_quat, self.drone_vel, self.drone_omega)
+
+
+def _body(*parts: np.ndarray) -> BodyState:
+    return BodyState(*(tuple(part.tolist()) for part in parts))
 
 
 _FIELDS = frozenset(WorldState.__dataclass_fields__)
 
 
 class StepView:
-    """The world after one physics step, as the firmware reads it at every step (240 Hz): the
-    vehicles' poses and velocities as pybullet's float tuples (``vehicles``, ordered as
-    ``WorldState.vehicles``), ``t``, the step's ``loadcell`` sample, ``winch`` and
-    ``drone_contact_ground``, all taken at the step. Any other ``WorldState`` field is read from
-    ``full()``: the WorldState ``World.state()`` gives for that step (the same object), built
-    the first time it is asked for, from what the step left (so still exact after later steps).
-    Building it costs more than the step's Python around pybullet; the firmware needs it at the
-    control ticks and at the telemetry streams' rates, not at every step.
+    """The world after one physics step, as the firmware reads it at every step: ``t``, the
+    vehicles' ``rover`` and ``drone`` (:class:`BodyState`), the step's ``loadcell`` sample,
+    ``winch`` and ``drone_contact_ground``. Any other ``WorldState`` field is read from
+    ``full()``: the step's WorldState (the one ``World.state()`` gives), built the first time it
+    is asked for from what the step left, so still exact after later steps.
+
+    Why two types: building the WorldState (the tether's momentum walk) costs about as much as a
+    physics step, and only the control ticks, the truth and a few streams need it (measured:
+    building it at every step makes a paper-fuzzy run 1.22x as long).
     """
 
-    __slots__ = ("t", "vehicles", "loadcell", "winch", "drone_contact_ground", "_parts", "_full")
+    __slots__ = (
+        "t", "rover", "drone", "loadcell", "winch", "drone_contact_ground", "_build", "_full",
+    )  # fmt: skip
 
-    def __init__(self, t, vehicles, loadcell, winch, drone_contact_ground, parts, build):
+    def __init__(self, t, rover, drone, loadcell, winch, drone_contact_ground, build):
         self.t = t
-        self.vehicles = vehicles
+        self.rover = rover
+        self.drone = drone
         self.loadcell = loadcell
         self.winch = winch
         self.drone_contact_ground = drone_contact_ground
-        self._parts = (parts, build)
+        self._build = build  # build(view) -> the view's WorldState
         self._full: WorldState | None = None
 
     def full(self) -> WorldState:
         """The step's WorldState (built once)."""
-        full = self._full
-        if full is None:
-            parts, build = self._parts
-            full = self._full = build(self, parts)
-        return full
+        if self._full is None:
+            self._full = self._build(self)
+        return self._full
 
     def __getattr__(self, name: str):
         # only for names that are not slots: the WorldState fields beyond the step's own

@@ -44,14 +44,12 @@ step; ``f_element`` (the state's ``tension_rover``, what the load cell samples) 
 Tension at the drone and along the chain, from each link's linear momentum balance over the step
 (v' = v + dt (F_applied + m g + F_contact + F_joints) / m for the link's centre of mass),
 walked from the known element force at the rover end: F_next,i = m_i (v'_i - v_i) / dt -
-F_prev,i - m_i g - F_drag,i - F_contact,i. The ground contact query runs only while some part of
-the chain is within ``CONTACT_MARGIN`` of the ground (no force can act otherwise).
+F_prev,i - m_i g - F_drag,i - F_contact,i.
 """
 
 from __future__ import annotations
 
 import math
-import operator
 
 import numpy as np
 import pybullet as p
@@ -61,9 +59,6 @@ from tetherkite.sim.params import TetherParams
 
 LINK_RADIUS = 0.005  # m, collision capsule of a link (touches the ground when slack)
 GROUP_CHAIN, GROUP_WORLD = 2, 1  # collision groups: chain links collide with the ground only
-#: m above LINK_RADIUS below which the chain's ground contacts are queried: a link higher than
-#: this would need to fall at > 24 m/s to reach the ground within one 240 Hz step.
-CONTACT_MARGIN = 0.1
 #: N, the tension up to which the chain's stiffest mode is integrated stably (``link_inertia``).
 STABLE_TENSION = 50.0
 #: 1/s, pybullet's multibody angular damping of every link (torque -I w (k + k |w|)): it drains
@@ -209,20 +204,15 @@ class Tether:
         p.changeConstraint(self.pin, maxForce=1e4, physicsClientId=cid)
         self.links = [body]  # bodies of the chain (one multibody)
         self._link_idx = list(range(k))
-        self._drag_links = tuple(range(-1, k))  # pybullet's link index of each link (-1: base)
-        self._half, self._inv_half = 0.5 * seg, 1.0 / (0.5 * seg)
-        self._drag_k = None  # (rho, k): the drag's constant for the last density
+        self._pb_links = tuple(range(-1, k))  # pybullet's link index of each link (-1: base)
+        self._half = 0.5 * seg
         self.drone_attach_local = drone_attach_local
         self.f_element = (0.0, 0.0, 0.0)  # force of the element on the rover (world)
-        # the momentum walk (``f_drone``, ``seg_tension``) runs when first read after a step,
-        # from what that step left in ``_walk`` (None before the first step); ``_walked`` keeps
-        # (those inputs, the result)
-        self._walk: tuple | None = None
-        self._walked: tuple | None = None
+        #: what the last step left for the momentum walk (``walk``), None before the first
+        self.walk_inputs: tuple | None = None
         #: the drag of the last ``apply_drag`` on each link (a new list each step: a pending
         #: walk keeps the one of its step)
         self.drag = [(0.0, 0.0, 0.0)] * n
-        self._contact_depth = LINK_RADIUS + CONTACT_MARGIN
         # the element (``tetherkite.sim.winch`` changes these; as here it is the paper's):
         self.k, self.c = params.stiffness, params.damping  # K(l), C(l)
         self.rest = 0.0  # m, rest length r = l - chain_length
@@ -247,15 +237,19 @@ class Tether:
         """One read of every link: centres ``com``, velocities ``vel``, axes ``axis``, joint
         points ``joints`` (N + 1: P_0, the N - 1 joints, the drone-side end)."""
         cid, body, h = self.cid, self.body, self._half
-        pos, q = _base_pose(body, cid)
-        v0 = _base_velocity(body, cid)[0]
+        inv_h = 1.0 / h
+        pos, q = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+        v0 = p.getBaseVelocity(body, physicsClientId=cid)[0]
         x, y, z, w = q  # the base's +z in the world (the rotation's third column)
         ax, ay, az = 2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)
         com, vel, axis = [pos], [v0], [(ax, ay, az)]
         joints = [(pos[0] - h * ax, pos[1] - h * ay, pos[2] - h * az)]
         if self._link_idx:
-            inv_h = self._inv_half
-            for ls in _link_states(body, self._link_idx, 1, 1, cid):
+            states = p.getLinkStates(
+                body, self._link_idx, computeLinkVelocity=1, computeForwardKinematics=1,
+                physicsClientId=cid,
+            )  # fmt: skip
+            for ls in states:
                 c, j = ls[0], ls[4]
                 com.append(c)
                 joints.append(j)
@@ -299,10 +293,7 @@ class Tether:
                     + (vd[2] - anchor_vel[2]) * ez
                 ) / span
                 tension += self.c * (rate - self.line_speed)
-        if tension < 0.0:  # max(tension, 0.0) without the call (the same for -0.0 and NaN)
-            tension = 0.0
-        if tension > self.hold:
-            tension = self.hold
+        tension = min(max(tension, 0.0), self.hold)  # it never pushes; the drum holds so much
         if tension > self.breaking_load:
             self.parted = True
             self.f_element = (0.0, 0.0, 0.0)
@@ -311,8 +302,10 @@ class Tether:
         f = (s * dx, s * dy, s * dz)
         self.f_element = f
         cid = self.cid
-        _apply_force(self.body, -1, (-f[0], -f[1], -f[2]), p0, _WORLD_FRAME, cid)
-        _apply_force(rover_id, -1, f, anchor, _WORLD_FRAME, cid)
+        p.applyExternalForce(
+            self.body, -1, (-f[0], -f[1], -f[2]), p0, p.WORLD_FRAME, physicsClientId=cid
+        )
+        p.applyExternalForce(rover_id, -1, f, anchor, p.WORLD_FRAME, physicsClientId=cid)
 
     def apply_drag(self, rho: float, air_velocity) -> None:
         """Cross-flow drag 0.5 rho C_d (diameter seg) |v_n| v_n on each link, at its centre, in
@@ -320,35 +313,25 @@ class Tether:
         if self.p.drag_coefficient <= 0:
             return
         cid, body = self.cid, self.body
-        kc = self._drag_k
-        if kc is None or kc[0] != rho:
-            kc = self._drag_k = (
-                rho,
-                0.5 * rho * self.p.drag_coefficient * self.p.diameter * self.seg,
-            )
-        k = kc[1]
+        k = 0.5 * rho * self.p.drag_coefficient * self.p.diameter * self.seg
         ax_, ay_, az_ = (0.0, 0.0, 0.0) if air_velocity is None else tuple(air_velocity)
-        sqrt, apply, frame = math.sqrt, _apply_force, _WORLD_FRAME
-        self.drag = drag = []
-        add = drag.append
+        self.drag = []
         for v, (ux, uy, uz), pos, link in zip(
-            self.vel, self.axis, self.com, self._drag_links, strict=True
+            self.vel, self.axis, self.com, self._pb_links, strict=True
         ):
+            # the air's velocity relative to the link, less its part along the link
             rx, ry, rz = ax_ - v[0], ay_ - v[1], az_ - v[2]
             along = rx * ux + ry * uy + rz * uz
             nx, ny, nz = rx - along * ux, ry - along * uy, rz - along * uz
-            s = k * sqrt(nx * nx + ny * ny + nz * nz)
+            s = k * math.sqrt(nx * nx + ny * ny + nz * nz)
             f = (s * nx, s * ny, s * nz)
-            add(f)
-            apply(body, link, f, pos, frame, cid)
+            self.drag.append(f)
+            p.applyExternalForce(body, link, f, pos, p.WORLD_FRAME, physicsClientId=cid)
 
     def _contact_forces(self) -> dict[int, tuple[float, float, float]]:
-        """Ground contact force on each touching link (index 0..N-1), if any part is low."""
-        if min(map(_z, self.joints)) > self._contact_depth:  # no list, no comprehension frame
-            return _NO_CONTACT
+        """Ground contact force on each touching link (index 0..N-1)."""
         contact: dict[int, tuple[float, float, float]] = {}
-        # positional (keywords parse slower); -2: any link of either body
-        for cp in _contacts(self.ground_id, self.body, -2, -2, self.cid):
+        for cp in p.getContactPoints(self.ground_id, self.body, physicsClientId=self.cid):
             # the plane is body A: the force on the link (body B) is minus the one on A
             n, fn = cp[7], cp[9]
             l1, f1, l2, f2 = cp[11], cp[10], cp[13], cp[12]
@@ -366,7 +349,7 @@ class Tether:
         v_prev = self.vel
         self.read()
         # the contacts now (pybullet's are the last step's); the rest is this step's values
-        self._walk = (
+        self.walk_inputs = (
             self.vel,
             v_prev,
             self.axis,
@@ -376,20 +359,11 @@ class Tether:
         )
 
     def walk(self, inputs: tuple | None) -> tuple[tuple[float, float, float], list[float]]:
-        """(f_drone, seg_tension) of the step whose ``after_step`` left ``inputs`` (``_walk``
-        then; it may have been replaced since: the walk is a function of them alone)."""
+        """(f_drone, seg_tension) of the step whose ``after_step`` left ``inputs``
+        (``walk_inputs`` then; a function of them alone, so it may run steps later): the
+        momentum balance of each link over that step, walked from the rover end."""
         if inputs is None:
             return (0.0, 0.0, 0.0), [0.0] * self.n  # before the first step
-        done = self._walked
-        if done is not None and done[0] is inputs:
-            return done[1], done[2]
-        f_drone, seg_t = self._run_walk(inputs)
-        self._walked = (inputs, f_drone, seg_t)
-        return f_drone, seg_t
-
-    def _run_walk(self, inputs: tuple) -> tuple[tuple[float, float, float], list[float]]:
-        """The momentum balance of each link over a step, walked from the rover end: the force
-        on the drone, the segment tensions."""
         v_now, v_prev, axes, drags, f_el, contact = inputs
         m, inv_dt = self.m, 1.0 / self.dt
         fpx, fpy, fpz = f_el  # minus the force on link 0 from the element
@@ -407,13 +381,3 @@ class Tether:
             seg_t[i] = 0.5 * ((fx - fpx) * ax + (fy - fpy) * ay + (fz - fpz) * az)
             fpx, fpy, fpz = -fx, -fy, -fz
         return (fpx, fpy, fpz), seg_t  # f_drone = -(force on the last link from the drone)
-
-
-_NO_CONTACT: dict = {}
-_z = operator.itemgetter(2)
-_base_pose = p.getBasePositionAndOrientation
-_base_velocity = p.getBaseVelocity
-_link_states = p.getLinkStates
-_contacts = p.getContactPoints
-_apply_force = p.applyExternalForce
-_WORLD_FRAME = p.WORLD_FRAME

@@ -60,8 +60,6 @@ import math
 from tetherkite.sim.params import TetherParams, WinchParams
 from tetherkite.sim.state import BREAK_NONE, BREAK_ROVER_END, WinchState
 
-_new = object.__new__
-
 
 class Winch:
     """The drum's state and the tether's integrity; ``advance`` writes the element's K, C, rest
@@ -158,10 +156,7 @@ class Winch:
         self.break_end = BREAK_ROVER_END
 
     def state(self) -> WinchState:
-        # every physics step (the firmware's StepView): the frozen dataclass's __init__ sets its
-        # six fields one object.__setattr__ at a time; the same fields go in at once
-        state = _new(WinchState)
-        state.__dict__.update(
+        return WinchState(
             length=self.length,
             speed=self.speed,
             relaxed=self.relaxed,
@@ -169,4 +164,3 @@ class Winch:
             break_t=self.break_t,
             break_end=self.break_end,
         )
-        return state

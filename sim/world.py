@@ -17,21 +17,18 @@ couple of forces). Optional first-order rotor lag (``rotor_time_constant``).
 Ground: the drone's URDF collision box (its skids and rotor guards, 0.3 x 0.3 x 0.06 m for the
 paper's airframe) rests on the plane, so a drone can start landed (``ground-start``: centre
 0.03 m up, rotors stopped) and take off. ``WorldState.drone_contact_ground`` is the contact
-query between that box and the plane, run only while the drone's centre is within reach of it
-(half its bounding-box diagonal plus ``CONTACT_MARGIN``): an airborne flight never queries it.
+query between that box and the plane.
 
-Cost (``bench/physics.py``): one step reads each vehicle once before the step (forces) and
-``state()`` once after it, the chain with one batched call (``tetherkite.sim.tether``), and sends
-motor targets only when they change; the ground contact queries run only when something is low.
+``view()`` is what the firmware reads after every step (``StepView``: the vehicles' poses and
+velocities as named fields); its full ``WorldState`` is built when first asked for.
 """
 
 from __future__ import annotations
 
 import functools
-import itertools
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pybullet as p
@@ -39,25 +36,25 @@ import pybullet as p
 from tetherkite.common.urdf import DRONE_URDF, ROVER_URDF, urdf_mass
 from tetherkite.sim.loadcell import LoadCell, LoadCellSample
 from tetherkite.sim.params import WorldParams, parse_world_params
-from tetherkite.sim.state import StepView, WorldState
-from tetherkite.sim.tether import CONTACT_MARGIN, GROUP_CHAIN, GROUP_WORLD, Tether
+from tetherkite.sim.state import BodyState, StepView, WorldState
+from tetherkite.sim.tether import GROUP_CHAIN, GROUP_WORLD, Tether
 from tetherkite.sim.vehicles import asset_path, rover_properties
 from tetherkite.sim.winch import Winch
 from tetherkite.sim.wind import WindField, drag_force
 
 LEFT_WHEEL, RIGHT_WHEEL = 0, 1  # joint indices in rover.urdf
-# the pybullet calls of every step, bound once (positional arguments: no keyword parsing)
-_apply_force = p.applyExternalForce
-_base_pose = p.getBasePositionAndOrientation
-_base_velocity = p.getBaseVelocity
-_step_simulation = p.stepSimulation
-_LINK_FRAME, _WORLD_FRAME = p.LINK_FRAME, p.WORLD_FRAME
-_motors, _VELOCITY_CONTROL = p.setJointMotorControlArray, p.VELOCITY_CONTROL
-_WHEELS, _ZERO_2, _KP_2, _KD_2 = (LEFT_WHEEL, RIGHT_WHEEL), (0.0, 0.0), (0.1, 0.1), (1.0, 1.0)
-_contacts = p.getContactPoints  # positional (pybullet's keywords parse slower)
-_chain = itertools.chain.from_iterable
-_new = object.__new__
-_fromiter = np.fromiter
+
+
+class StepLeft(NamedTuple):
+    """What a step leaves for its WorldState beside the StepView's own fields: plain data that
+    the next step replaces, never changes."""
+
+    rotor_speeds: tuple[float, float, float, float]
+    tension_rover: tuple[float, float, float]  # the element's force on the rover
+    walk: tuple | None  # the tether's momentum-walk inputs (``Tether.walk``)
+    wind_force: tuple[float, float, float]
+    joints: list  # the chain's N + 1 joint points
+    parted: bool
 
 
 def rotor_positions(arm: float) -> np.ndarray:
@@ -68,10 +65,8 @@ def rotor_positions(arm: float) -> np.ndarray:
 def point_on_body(pos, q, v, w, r) -> tuple[tuple, tuple]:
     """World position and velocity of the point r (body frame) of a body at pos with
     quaternion q (x, y, z, w), velocity v and angular velocity w (world): pos + R r and
-    v + w x R r, in plain floats (a few times cheaper than numpy on 3-vectors)."""
+    v + w x R r."""
     r0, r1, r2 = r
-    if r0 == 0.0 and r1 == 0.0 and r2 == 0.0:
-        return tuple(pos), tuple(v)
     qx, qy, qz, qw = q
     # R r = r + qw t + q_v x t with t = 2 q_v x r
     tx, ty, tz = 2.0 * (qy * r2 - qz * r1), 2.0 * (qz * r0 - qx * r2), 2.0 * (qx * r1 - qy * r0)
@@ -164,8 +159,7 @@ class World:
         self._anchor_local = tuple(float(v) for v in self.anchor_local)
         self._wheel_targets = (0.0, 0.0)
         self._brake = False
-        self._wheels_applied: tuple | None = None
-        self._apply_wheels((self._brake, self._wheel_targets))
+        self._apply_wheels()
 
         # drone: one rigid body (maximal coordinates)
         dc = self.drone_consts
@@ -191,15 +185,12 @@ class World:
         )
         # a drone landed on its skids must stay put: without the friction anchor (positional
         # friction correction) pybullet's velocity-level friction lets a resting box creep,
-        # 8 mm in 5 min under the slack tether's 15 mN; with it 0.0 mm (issue 11, ground-start).
+        # 8 mm in 5 min under the slack tether's 15 mN; with it 0.0 mm (ground-start).
         # It acts only through ground contacts, so an airborne flight is not touched.
         p.changeDynamics(self.drone_id, -1, frictionAnchor=1, physicsClientId=cid)
         self.drone_mass = dc["mass"]
         self.drone_attach_local = np.array([0.0, 0.0, dc["tether_attach_z"]])
         self._attach_local = (0.0, 0.0, float(dc["tether_attach_z"]))
-        lo, hi = p.getAABB(self.drone_id, -1, physicsClientId=cid)
-        # above this height of its centre the drone cannot touch the ground in any attitude
-        self._drone_reach = 0.5 * math.dist(lo, hi) + CONTACT_MARGIN
 
         anchor = np.array(self.rover_anchor()[0])
         # a winch (or a rated load) only when the scenario has one: the paper's tether otherwise
@@ -228,16 +219,13 @@ class World:
         self.wind = WindField(prm.wind, self.dt, seeds[0])
         self.loadcell = LoadCell(prm.loadcell, np.random.default_rng(seeds[1]))
         self.rotor_cmd = (0.0, 0.0, 0.0, 0.0)
-        self._w = self.rotor_cmd
+        self._rotor_w = self.rotor_cmd  # in effect, after the lag
         self._tau = dc["rotor_time_constant"]
         self._lag = 1.0 - math.exp(-self.dt / self._tau) if self._tau > 0 else 1.0
         self._arm = float(dc["arm_length"])
         self.wind_force = (0.0, 0.0, 0.0)
         self._sample: LoadCellSample | None = None
         self._view: StepView | None = None
-        # builds a view's WorldState (not a bound method: no cycle through the world)
-        self._build_state = functools.partial(_world_state, self.tether, self._anchor_local)
-        self._vehicles: tuple | None = None
 
     # -- commands -------------------------------------------------------------------------
     @property
@@ -248,29 +236,18 @@ class World:
     @property
     def rotor_speeds(self) -> np.ndarray:
         """Rotor speeds [rad/s] in effect (after the optional lag)."""
-        return np.array(self._w)
+        return np.array(self._rotor_w)
 
     def set_rotor_speeds(self, speeds) -> None:
         """Rotor speed commands [rad/s], order = rotors 0..3; clipped to 0..max_rotor_speed."""
         try:
-            # unpacked, not listed: the autopilot's tuple every physics step (a length other
-            # than 4 fails the unpacking with the same error)
-            w0, w1, w2, w3 = speeds
-            w0, w1, w2, w3 = float(w0), float(w1), float(w2), float(w3)
+            values = [float(w) for w in speeds]
         except (TypeError, ValueError):
-            raise ValueError(
-                f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}"
-            ) from None
-        isfinite = math.isfinite
-        if not (isfinite(w0) and isfinite(w1) and isfinite(w2) and isfinite(w3)):
+            values = []
+        if len(values) != 4 or not all(math.isfinite(w) for w in values):
             raise ValueError(f"rotor speeds: expected 4 finite numbers [rad/s], got {speeds!r}")
         top = self.max_rotor_speed
-        self.rotor_cmd = (
-            0.0 if w0 < 0.0 else top if w0 > top else w0,
-            0.0 if w1 < 0.0 else top if w1 > top else w1,
-            0.0 if w2 < 0.0 else top if w2 > top else w2,
-            0.0 if w3 < 0.0 else top if w3 > top else w3,
-        )
+        self.rotor_cmd = tuple(min(max(w, 0.0), top) for w in values)
 
     def set_wheel_speeds(self, left: float, right: float) -> None:
         """Wheel joint speed targets [rad/s] (positive drives forward); releases the brake."""
@@ -303,93 +280,75 @@ class World:
         """Brake: hold both wheels at zero speed with ``brake_torque``."""
         self._brake = bool(on)
 
-    def _apply_wheels(self, wanted: tuple) -> None:
-        # the motors keep their targets between steps: the caller sends them only when they
-        # change (the autopilot sets both every step); wanted = (brake, wheel targets)
-        self._wheels_applied = wanted
-        brake, targets = wanted
+    def _apply_wheels(self) -> None:
+        """The wheel motors' velocity targets and torque limit: the brake holds both at zero
+        with ``brake_torque``, else the targets set with ``max_wheel_torque``."""
         rp = self.params.rover
-        if brake:
-            left = right = 0.0
-            force = rp.brake_torque
+        if self._brake:
+            targets, force = (0.0, 0.0), rp.brake_torque
         else:
-            (left, right), force = targets, rp.max_wheel_torque
-        # both wheels in one call (0.47 us against 0.73 for two setJointMotorControl2), positional:
-        # pybullet parses keywords slower; targetPositions and positionGains are
-        # setJointMotorControl2's defaults (unused by VELOCITY_CONTROL), velocityGains its 1.0
-        _motors(
-            self.rover_id, _WHEELS, _VELOCITY_CONTROL, _ZERO_2, (left, right), (force, force),
-            _KP_2, _KD_2, self.cid,
+            targets, force = self._wheel_targets, rp.max_wheel_torque
+        p.setJointMotorControlArray(
+            self.rover_id, [LEFT_WHEEL, RIGHT_WHEEL], p.VELOCITY_CONTROL,
+            targetVelocities=targets, forces=[force, force], velocityGains=[1.0, 1.0],
+            physicsClientId=self.cid,
         )  # fmt: skip
 
     # -- stepping -------------------------------------------------------------------------
-    def _body_point(self, body: int, local) -> tuple[tuple, tuple, tuple]:
-        """World position and velocity of a point fixed in a body's base frame, and the base's
-        position (plain tuples: hot path)."""
-        cid = self.cid
-        pos, q = p.getBasePositionAndOrientation(body, physicsClientId=cid)
-        v, w = p.getBaseVelocity(body, physicsClientId=cid)
-        return (*point_on_body(pos, q, v, w, local), pos)
+    def _body(self, body: int) -> BodyState:
+        """A body's base pose and velocities now."""
+        pos, q = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
+        v, w = p.getBaseVelocity(body, physicsClientId=self.cid)
+        return BodyState(pos, q, v, w)
 
     def rover_anchor(self) -> tuple[tuple, tuple]:
         """World position and velocity of the tether anchor on the rover (plain tuples)."""
-        return self._body_point(self.rover_id, self._anchor_local)[:2]
+        return point_on_body(*self._body(self.rover_id), self._anchor_local)
 
     def _apply_rotors(self) -> None:
-        """Thrusts f_i = k_f w_i^2 and the moments of Eq. 10 as three LINK_FRAME forces: the
-        total thrust F at the body point (x, y) = (-M_pitch, M_roll) / F gives the roll and pitch
-        moments, a couple of two opposite forces along Y_B at +-X_B the yaw moment. Same wrench
-        as one force per rotor plus a torque, in 3 calls instead of 5 and without reading the
-        drone's orientation (a torque needs WORLD_FRAME)."""
+        """Eq. 10 on the body (LINK_FRAME: body coordinates). The thrusts f_i = k_f w_i^2 along
+        +Z_B at the rotors act as their resultant F = sum f_i at the centre of thrust
+        (x, y) = sum f_i r_i / F, which carries their roll and pitch moments; the yaw moment
+        k_m (w_1^2 - w_2^2 + w_3^2 - w_4^2) is a couple of two opposite forces yaw / (2 L) along
+        Y_B at +-L on X_B."""
         if self._tau > 0:
             a = self._lag
-            self._w = tuple(w + (c - w) * a for w, c in zip(self._w, self.rotor_cmd, strict=True))
+            self._rotor_w = tuple(
+                w + (c - w) * a for w, c in zip(self._rotor_w, self.rotor_cmd, strict=True)
+            )
         else:
-            self._w = self.rotor_cmd
-        w0, w1, w2, w3 = self._w
+            self._rotor_w = self.rotor_cmd
+        w0, w1, w2, w3 = self._rotor_w
         k_f, arm = self.k_f, self._arm
         f0, f1, f2, f3 = k_f * w0 * w0, k_f * w1 * w1, k_f * w2 * w2, k_f * w3 * w3
         total = f0 + f1 + f2 + f3
-        cid, drone = self.cid, self.drone_id
+        cid, drone, body = self.cid, self.drone_id, p.LINK_FRAME
         if total > 0.0:
-            # roll L (f2 - f4), pitch L (f3 - f1) in the paper's numbering (rotors 1..4)
+            # rotors 0..3 at (L, 0), (0, L), (-L, 0), (0, -L)
             x, y = -arm * (f2 - f0) / total, arm * (f1 - f3) / total
-            _apply_force(drone, -1, (0.0, 0.0, total), (x, y, 0.0), _LINK_FRAME, cid)
-        yaw = self.k_m * (w0 * w0 - w1 * w1 + w2 * w2 - w3 * w3)
-        if yaw != 0.0:
-            half = 0.5 * yaw / arm  # two forces yaw / (2 L) at +-L: moment yaw about +Z_B
-            _apply_force(drone, -1, (0.0, half, 0.0), (arm, 0.0, 0.0), _LINK_FRAME, cid)
-            _apply_force(drone, -1, (0.0, -half, 0.0), (-arm, 0.0, 0.0), _LINK_FRAME, cid)
-
-    def _read_vehicles(self) -> tuple:
-        """(rover pos, quat, vel, omega, drone pos, quat, vel, omega), read now and kept until
-        the next step or ``resync()``."""
-        cid, r, d = self.cid, self.rover_id, self.drone_id
-        self._vehicles = (
-            *_base_pose(r, cid),
-            *_base_velocity(r, cid),
-            *_base_pose(d, cid),
-            *_base_velocity(d, cid),
+            p.applyExternalForce(
+                drone, -1, (0.0, 0.0, total), (x, y, 0.0), body, physicsClientId=cid
+            )
+        half = 0.5 * self.k_m * (w0 * w0 - w1 * w1 + w2 * w2 - w3 * w3) / arm
+        p.applyExternalForce(
+            drone, -1, (0.0, half, 0.0), (arm, 0.0, 0.0), body, physicsClientId=cid
         )
-        return self._vehicles
+        p.applyExternalForce(
+            drone, -1, (0.0, -half, 0.0), (-arm, 0.0, 0.0), body, physicsClientId=cid
+        )
 
     def resync(self) -> None:
-        """Forget the vehicles' state read after the last step. Call it after moving a body
-        with pybullet directly (a test rig's reset), before the next ``step()``."""
-        self._vehicles = None
+        """Forget the view of the last step. Call it after moving a body with pybullet directly
+        (a test rig's reset)."""
         self._view = None
 
     def step(self) -> None:
         """One physics step of dt with the commands last set."""
         cid, prm = self.cid, self.params
-        wheels = (self._brake, self._wheel_targets)
-        if wheels != self._wheels_applied:
-            self._apply_wheels(wheels)
+        self._apply_wheels()
         self._apply_rotors()
         drone = self.drone_id
-        # the vehicles as state() read them after the last step (no body moves in between but
-        # through resync()), else read now
-        rpos, rq, rv, rw, dpos, dq, dv, dw = self._vehicles or self._read_vehicles()
+        rover, drone_body = self._body(self.rover_id), self._body(drone)
 
         air = None
         if self.wind.sources:
@@ -399,26 +358,26 @@ class World:
                 dc = self.drone_consts
                 force = force + drag_force(
                     prm.air_density, dc["drag_coefficient"], dc["frontal_area"],
-                    air - np.array(dv),
+                    air - np.array(drone_body.vel),
                 )  # fmt: skip
             else:
                 air = None
             self.wind_force = tuple(force.tolist())
-            if np.any(force):
-                _apply_force(drone, -1, self.wind_force, dpos, _WORLD_FRAME, cid)
+            p.applyExternalForce(
+                drone, -1, self.wind_force, drone_body.pos, p.WORLD_FRAME, physicsClientId=cid
+            )
 
         tether = self.tether
         tether.apply_drag(prm.air_density, air)
-        anchor, anchor_vel = point_on_body(rpos, rq, rv, rw, self._anchor_local)
+        anchor, anchor_vel = point_on_body(*rover, self._anchor_local)
         winch = self.winch
         if winch is not None:
             winch.advance(tether, anchor)
-        drone_end = point_on_body(dpos, dq, dv, dw, self._attach_local)
+        drone_end = point_on_body(*drone_body, self._attach_local)
         tether.apply_element(self.rover_id, anchor, anchor_vel, drone_end)
         if winch is not None and tether.parted and not winch.broken:
             winch.mark_broken(self.t)  # the state at the step's start pulled past the rating
-        _step_simulation(cid)
-        self._vehicles = None
+        p.stepSimulation(physicsClientId=cid)
         self.step_count += 1
         tether.after_step()
         self._sample = self.loadcell.update(self.step_count * self.dt, tether.f_element)
@@ -433,43 +392,28 @@ class World:
     def view(self) -> StepView:
         """The world after the last step as the firmware reads it every step (cached until the
         next one): the vehicles' float tuples now, the full snapshot on demand (``StepView``)."""
-        view = self._view
-        if view is not None:
-            return view
-        vehicles = self._vehicles or self._read_vehicles()
-        contact = False
-        if vehicles[4][2] <= self._drone_reach:
-            contact = bool(
-                _contacts(self.drone_id, self.ground_id, -2, -2, self.cid)  # -2: any link
+        if self._view is None:
+            contact = p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=self.cid)
+            tether = self.tether
+            left = StepLeft(
+                self._rotor_w, tether.f_element, tether.walk_inputs, self.wind_force,
+                tether.joints, tether.parted,
+            )  # fmt: skip
+            self._view = StepView(
+                self.t,
+                self._body(self.rover_id),
+                self._body(self.drone_id),
+                self._sample,
+                None if self.winch is None else self.winch.state(),
+                bool(contact),
+                # a function of plain data and the tether (not of the world: no reference cycle)
+                functools.partial(_world_state, tether, self._anchor_local, left),
             )
-        tether = self.tether
-        # everything the snapshot is built from that the step left (plain data: the tuples and
-        # lists are replaced, not changed, by the next step), as it is now
-        parts = (
-            self._w, tether.f_element, tether._walk, self.wind_force, tether.joints, tether.parted,
-        )  # fmt: skip
-        winch = None if self.winch is None else self.winch.state()
-        view = self._view = StepView(
-            self.t, vehicles, self._sample, winch, contact, parts, self._build_state
-        )
-        return view
+        return self._view
 
     def state(self) -> WorldState:
         """A snapshot after the last step (cached until the next one)."""
         return self.view().full()
-
-    def portable(self, view: StepView) -> tuple:
-        """``view`` as plain data that pickles (no live object: the tether's part is what its
-        step left), for :meth:`view_of` in this world or in a copy of it (a forked process),
-        where it builds the same WorldState."""
-        parts, _ = view._parts
-        return (
-            view.t, view.vehicles, view.loadcell, view.winch, view.drone_contact_ground, parts,
-        )  # fmt: skip
-
-    def view_of(self, portable: tuple) -> StepView:
-        """The StepView of :meth:`portable`'s data (its ``full()`` the WorldState it had)."""
-        return StepView(*portable, self._build_state)
 
     def hover_speed(self) -> float:
         """Rotor speed [rad/s] whose four thrusts carry the drone's weight alone."""
@@ -493,47 +437,35 @@ class World:
             pass
 
 
-def _world_state(tether: Tether, anchor_local, view: StepView, parts: tuple) -> WorldState:
-    """The WorldState of the step ``view`` was taken at, from its ``parts`` (``World.view``) and
-    the world's ``tether`` (its momentum walk) and rover anchor."""
-    rotors, f_element, walk, wind_force, joints, parted = parts
-    rpos, rq, rv, rw, dpos, dq, dv, dw = view.vehicles
-    f_drone, seg_tension = tether.walk(walk)
+def _world_state(tether: Tether, anchor_local, left: StepLeft, view: StepView) -> WorldState:
+    """The WorldState of the step ``view`` was taken at, from what that step ``left`` and the
+    world's ``tether`` (its momentum walk) and rover anchor."""
+    f_drone, seg_tension = tether.walk(left.walk)
     # the element (rest length 0, or the line paid out beyond the chain): draw it from the
     # anchor, unless the tether has parted there
-    first = joints[0] if parted else point_on_body(rpos, rq, rv, rw, anchor_local)[0]
-    # one array for the small vectors and the points, the fields are views of it: one numpy
-    # call, not 14
-    n = len(seg_tension)
-    end = 39 + n
-    # np.fromiter straight from the sequences: no tuple of the ~100 floats in between (the same
-    # float64 values as np.array of them); count checks every length at once
-    flat = _fromiter(
-        _chain((rpos, rq, rv, rw, dpos, dq, dv, dw, rotors, f_element, f_drone, wind_force,
-                seg_tension, first, _chain(joints[1:]))),
-        float, end + 3 * n + 3,
-    )  # fmt: skip
-    # the frozen dataclass's own __init__ sets its 18 fields one object.__setattr__ at a time
-    # (2 us); the same fields go in at once
-    state = _new(WorldState)
-    state.__dict__.update(
+    first = left.joints[0] if left.parted else point_on_body(*view.rover, anchor_local)[0]
+    rover, drone = view.rover, view.drone
+
+    def vec(v) -> np.ndarray:
+        return np.array(v, dtype=float)
+
+    return WorldState(
         t=view.t,
-        rover_pos=flat[0:3],
-        rover_quat=flat[3:7],
-        rover_vel=flat[7:10],
-        rover_omega=flat[10:13],
-        drone_pos=flat[13:16],
-        drone_quat=flat[16:20],
-        drone_vel=flat[20:23],
-        drone_omega=flat[23:26],
-        rotor_speeds=flat[26:30],
-        tension_rover=flat[30:33],
-        tension_drone=flat[33:36],
-        tether_points=flat[end:].reshape(n + 1, 3),
-        tether_segment_tension=flat[39:end],
-        wind_force=flat[36:39],
+        rover_pos=vec(rover.pos),
+        rover_quat=vec(rover.quat),
+        rover_vel=vec(rover.vel),
+        rover_omega=vec(rover.omega),
+        drone_pos=vec(drone.pos),
+        drone_quat=vec(drone.quat),
+        drone_vel=vec(drone.vel),
+        drone_omega=vec(drone.omega),
+        rotor_speeds=vec(left.rotor_speeds),
+        tension_rover=vec(left.tension_rover),
+        tension_drone=vec(f_drone),
+        tether_points=vec([first, *left.joints[1:]]),
+        tether_segment_tension=vec(seg_tension),
+        wind_force=vec(left.wind_force),
         loadcell=view.loadcell,
         drone_contact_ground=view.drone_contact_ground,
         winch=view.winch,
     )
-    return state

@@ -12,6 +12,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tests.helpers.probe import Probe
+from tests.helpers.sim import naive_due
 from tests.helpers.wait import wait_until
 from tetherkite.autopilot.commander import Result
 from tetherkite.autopilot.control import Notice, Severity
@@ -19,6 +20,7 @@ from tetherkite.autopilot.drone import DroneControl, DronePhysics
 from tetherkite.autopilot.mavlink_drone import DroneMavlink
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.setpoints import parse_attitude_target
+from tetherkite.autopilot.streams import StreamScheduler
 from tetherkite.autopilot.vehicle import parse_command
 from tetherkite.common.px4_modes import LAND, OFFBOARD
 from tetherkite.sim.state import WorldState
@@ -126,3 +128,33 @@ def test_a_stream_without_a_builder_is_refused_when_the_edge_is_built():
 
     with pytest.raises(TypeError, match="WIND_COV"):
         Broken(DroneControl(PHYSICS, AutopilotParams()), ports=())
+
+
+def test_streams_are_due_at_their_rates_through_interval_changes():
+    """Each stream is due at the multiples of its interval (the rule of naive_due), also after
+    SET_MESSAGE_INTERVAL disables, enables, resets or speeds one up past the physics rate."""
+    hz = {"HEARTBEAT": 1.0, "ATTITUDE": 50.0, "ATTITUDE_TARGET": 10.0, "BATTERY_STATUS": 0.0}
+    s = StreamScheduler(hz)
+    ref_iv = {n: (1.0 / v if v > 0 else None) for n, v in hz.items()}
+    ref_next = dict.fromkeys(hz, 0.0)
+    changes = {
+        300: ("ATTITUDE", -1),  # disabled
+        500: ("BATTERY_STATUS", 250_000),  # enabled at 4 Hz
+        700: ("ATTITUDE", 0),  # back to its default
+        900: ("HEARTBEAT", 3_000),  # faster than the physics rate
+    }
+    sent = 0
+    for step in range(1, 1400):
+        now = step / 240.0
+        if step in changes:
+            name, us = changes[step]
+            s.set_interval_us(name, us, now)
+            if us == 0:
+                ref_iv[name] = 1.0 / hz[name]
+            else:
+                ref_iv[name] = None if us < 0 else us * 1e-6
+            ref_next[name] = now
+        got = s.due(now)
+        assert got == naive_due(ref_iv, ref_next, now), f"step {step}"
+        sent += len(got)
+    assert sent > 0

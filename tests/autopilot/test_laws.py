@@ -9,11 +9,18 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.autopilot.attitude import AttitudeTarget, pd_axes
 from tetherkite.autopilot.commander import Commander, OffboardFlags, Result
+from tetherkite.autopilot.drone import DroneControl, DronePhysics
 from tetherkite.autopilot.mixer import hover_speed, max_thrust, mix_rotors
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.rover_control import unicycle_command, wheel_speeds
 from tetherkite.autopilot.setpoints import InvalidSetpoint, parse_attitude_target
+from tetherkite.common import frames
 from tetherkite.common.px4_modes import LAND, LOITER, OFFBOARD, Mode
+from tetherkite.sim.state import WorldState
+
+# Eq. 10's mixer as the matrix autopilot/mixer.py's docstring writes it: rotors 1..4 by the
+# (roll, pitch, yaw) deviation
+MIXER = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [0.0, 1.0, 1.0], [-1.0, 0.0, -1.0]])
 
 
 def test_pd_law_eq30_32():
@@ -23,6 +30,21 @@ def test_pd_law_eq30_32():
     # the yaw error goes the short way across the seam
     d = pd_axes(AttitudeTarget(psi=3.1), (0.0, 0.0, -3.1), (0.0,) * 3, (1.0,) * 3, (0.0,) * 3)
     assert d[2] == pytest.approx(6.2 - 2 * math.pi, abs=1e-12)  # -0.083: down through -pi
+
+
+def test_pd_law_and_mixer_are_eq30_32_and_the_eq10_matrix_for_random_inputs():
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        tgt = AttitudeTarget(*rng.normal(size=6))
+        eta, rate = rng.normal(size=3), rng.normal(size=3)
+        k_p, k_d = rng.uniform(1, 200, 3), rng.uniform(0, 40, 3)
+        d = pd_axes(tgt, tuple(eta), tuple(rate), tuple(k_p), tuple(k_d))
+        err = np.array([tgt.phi - eta[0], tgt.theta - eta[1], frames.wrap_pi(tgt.psi - eta[2])])
+        err_rate = np.array([tgt.phi_rate, tgt.theta_rate, tgt.psi_rate]) - rate
+        assert np.allclose(d, k_p * err + k_d * err_rate, rtol=1e-12, atol=1e-12)
+        w_h, top = rng.uniform(0, 150), 150.0
+        expected = np.clip(w_h + MIXER @ np.array(d), 0.0, top)
+        assert np.allclose(mix_rotors(w_h, *d, top), expected, rtol=1e-12, atol=1e-12)
 
 
 def test_hover_speed_eq8_paper_numbers():
@@ -156,3 +178,50 @@ def test_a_requested_mode_is_the_module_constant_itself():
     assert c.mode is OFFBOARD
     assert c.request_mode(1.1, Mode.from_custom_mode(LAND.custom_mode))[0] == Result.ACCEPTED
     assert c.mode is LAND
+
+
+def _drone_state(quat_xyzw, omega=(0.0, 0.0, 0.0)) -> WorldState:
+    z3 = np.zeros(3)
+    return WorldState(
+        t=0.0, rover_pos=z3, rover_quat=np.array([0.0, 0.0, 0.0, 1.0]), rover_vel=z3,
+        rover_omega=z3, drone_pos=np.array([0.0, 0.0, 5.0]), drone_quat=np.asarray(quat_xyzw),
+        drone_vel=z3, drone_omega=np.asarray(omega, float), rotor_speeds=np.zeros(4),
+        tension_rover=z3, tension_drone=z3, tether_points=np.zeros((2, 3)),
+        tether_segment_tension=np.zeros(1), wind_force=z3, loadcell=None,
+        drone_contact_ground=False,
+    )  # fmt: skip
+
+
+def _attitude_setpoint(q_wxyz, yaw_rate=None, time_boot_ms=20):
+    mask = 1 | 2 | (4 if yaw_rate is None else 0)
+    msg = mavlink2.MAVLink_set_attitude_target_message(
+        time_boot_ms, 1, 1, mask, list(q_wxyz), 0.0, 0.0, yaw_rate or 0.0, 0.4
+    )
+    return parse_attitude_target(msg)
+
+
+def test_offboard_attitude_target_follows_the_tilt_limit_and_each_new_setpoint():
+    drone = DroneControl(DronePhysics(1.0, 2.2e-4, 300.0), AutopilotParams())
+    drone.observe(_drone_state([0.0, 0.0, 0.0, 1.0], omega=(0.0, 0.0, 0.3)))
+    drone.commander.armed, drone.commander.mode = True, OFFBOARD
+    # paper pitch 0.5 rad about Y: within the default tilt limit (0.6 rad)
+    drone.setpoint = _attitude_setpoint(frames.attitude_target_quaternion(0.0, 0.5, 0.2))
+    drone.control(1 / 240)
+    assert math.isclose(drone.target.theta, 0.5, abs_tol=1e-12)
+    assert math.isclose(drone.target.psi, 0.2, abs_tol=1e-12)
+    assert drone.rate_flu == (0.0, 0.0, 0.3)  # the D term's body rate (FLU r = 0.3)
+    drone.params = drone.params.model_copy(update={"max_tilt": 0.3})  # MPC_TILTMAX_AIR changed
+    drone.control(1 / 240)
+    assert drone.target.theta == 0.3
+    q = frames.attitude_target_quaternion(0.1, -0.2, 0.0)
+    drone.setpoint = _attitude_setpoint(q, yaw_rate=-0.5, time_boot_ms=40)
+    psi0 = drone.eta[2]
+    for _ in range(3):
+        drone.control(1 / 240)
+    assert math.isclose(drone.target.phi, 0.1, abs_tol=1e-12)
+    assert math.isclose(drone.target.theta, -0.2, abs_tol=1e-12)
+    # yaw-rate mode: psi^d integrates psi_dot^d = -r_frd = 0.5 rad/s from the yaw held
+    assert math.isclose(drone.target.psi, psi0 + 3 * 0.5 / 240, abs_tol=1e-12)
+    assert drone.target.psi_rate == 0.5
+    # thrust 0.4 of max_thrust = 4 k_f w_max^2, omega^h = sqrt(F / 4 k_f) (Eq. 8)
+    assert drone.collective == pytest.approx(0.4 * 4 * 2.2e-4 * 300.0**2)

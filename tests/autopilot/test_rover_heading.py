@@ -1,5 +1,4 @@
-"""The rover's GLOBAL_POSITION_INT heading (mavlink_rover.heading_ned) is ATTITUDE's yaw, bit for
-bit: the pose needs no full attitude, but the two messages must never disagree."""
+"""The rover's heading: GLOBAL_POSITION_INT's hdg and ATTITUDE's yaw are its NED heading."""
 
 from __future__ import annotations
 
@@ -7,26 +6,37 @@ import math
 
 import numpy as np
 
-from tetherkite.autopilot.mavlink_rover import heading_ned
+from tetherkite.autopilot.mavlink_rover import RoverMavlink
+from tetherkite.autopilot.params import AutopilotParams
+from tetherkite.autopilot.rover import RoverControl, RoverPhysics
 from tetherkite.autopilot.vehicle import centidegrees
-from tetherkite.common import frames
+from tetherkite.common.transport import MemoryNetwork
+from tetherkite.sim.state import WorldState
 
 
-def _attitude_yaw(q) -> float:
-    rows = frames.quat_xyzw_rows(q)
-    return frames.zyx_euler_from_rows(frames.rows_enu_flu_to_ned_frd(rows))[2]
+def _state(yaw_enu: float) -> WorldState:
+    z3 = np.zeros(3)
+    q = np.array([0.0, 0.0, math.sin(yaw_enu / 2), math.cos(yaw_enu / 2)])
+    return WorldState(
+        t=0.0, rover_pos=np.array([1.0, 2.0, 0.1]), rover_quat=q, rover_vel=z3,
+        rover_omega=z3, drone_pos=z3, drone_quat=np.array([0.0, 0.0, 0.0, 1.0]), drone_vel=z3,
+        drone_omega=z3, rotor_speeds=np.zeros(4), tension_rover=z3, tension_drone=z3,
+        tether_points=np.zeros((2, 3)), tether_segment_tension=np.zeros(1), wind_force=z3,
+        loadcell=None, drone_contact_ground=False,
+    )  # fmt: skip
 
 
-def test_heading_is_the_attitude_yaw_for_any_quaternion():
-    rng = np.random.default_rng(5)
-    quats = rng.normal(size=(20000, 4))
-    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
-    # a rover's own: yaw only, with the seams at 0, +-pi/2 and +-pi
-    yaws = np.concatenate([rng.uniform(-math.pi, math.pi, 2000), [0.0, math.pi, -math.pi]])
-    yaws = np.concatenate([yaws, [math.pi / 2, -math.pi / 2, 1e-12, -1e-12]])
-    flat = [(0.0, 0.0, math.sin(a / 2), math.cos(a / 2)) for a in yaws]
-    for q in [tuple(map(float, r)) for r in quats] + flat:
-        h, y = heading_ned(q), _attitude_yaw(q)
-        assert h == y or (math.isnan(h) and math.isnan(y)), (q, h, y)
-        assert math.copysign(1.0, h) == math.copysign(1.0, y), q  # the signed zero too
-        assert centidegrees(h) == centidegrees(y)
+def test_heading_is_the_ned_yaw_of_the_rovers_enu_yaw():
+    rover = RoverControl(RoverPhysics(0.1, 0.4, 20.0), AutopilotParams())
+    edge = RoverMavlink(rover, ports=(14999,), unix_time_base=0.0, network=MemoryNetwork())
+    try:
+        # ENU yaw a (from east, counter-clockwise) is the NED heading pi/2 - a (from north, cw)
+        for yaw_enu in np.linspace(-math.pi, math.pi, 37):
+            rover.observe(_state(float(yaw_enu)))
+            heading = math.pi / 2 - yaw_enu
+            hdg = edge.build("GLOBAL_POSITION_INT").hdg
+            assert abs((hdg - centidegrees(heading) + 18000) % 36000 - 18000) <= 1
+            yaw = edge.build("ATTITUDE").yaw
+            assert math.isclose(math.remainder(yaw - heading, 2 * math.pi), 0.0, abs_tol=1e-9)
+    finally:
+        edge.close()

@@ -1,9 +1,9 @@
 """World.view(): the firmware's per-step read, and its full snapshot taken late.
 
-The simulator reads ``World.view()`` at every 240 Hz step and builds the full WorldState only at
-control ticks and stream times (issue 12). A view's ``full()`` asked for steps later must be the
-very state ``World.state()`` gave at its own step: the momentum walk of the tether (f_drone, the
-segment tensions) is deferred to that moment and must not see later steps' values.
+The simulator reads ``World.view()`` at every step and builds the full WorldState only where a
+control tick or a stream asks for it. A view's ``full()`` asked for steps later must be the
+state of its own step: the momentum walk of the tether (f_drone, the segment tensions) is
+deferred to that moment and must not see later steps' values.
 """
 
 from __future__ import annotations
@@ -61,11 +61,13 @@ def test_late_full_snapshot_is_the_step_own_state():
     assert not np.array_equal(later.tether_segment_tension, at_once.tether_segment_tension)
 
 
-def test_view_fields_match_the_full_state():
+def test_view_fields_are_named_and_match_the_full_state():
     view, full, _ = _flown(300, late=0)
-    rp, rq, rv, rw, dp, dq, dv, dw = view.vehicles
-    assert np.array_equal(full.drone_pos, dp) and np.array_equal(full.drone_quat, dq)
-    assert np.array_equal(full.drone_vel, dv) and np.array_equal(full.drone_omega, dw)
-    assert np.array_equal(full.rover_pos, rp) and np.array_equal(full.rover_vel, rv)
+    for name in ("rover", "drone"):
+        body = getattr(view, name)
+        for part in ("pos", "quat", "vel", "omega"):
+            assert np.array_equal(getattr(full, f"{name}_{part}"), getattr(body, part))
+        assert getattr(full, name) == body  # the WorldState offers the same named read
+    assert view.drone.pos[2] > 1.0 and view.drone.vel[2] > 0.0  # climbing on its tether
     assert view.t == full.t and view.loadcell is full.loadcell
-    assert view.drone_pos is not None and np.array_equal(view.tether_points, full.tether_points)
+    assert np.array_equal(view.tether_points, full.tether_points)  # the rest from full()
