@@ -75,9 +75,11 @@ CSV_COLUMNS: tuple[str, ...] = (
 
 def _cell(value):
     """A CSV cell: None and NaN empty, a flag 0 or 1, a number as Python writes it."""
-    if isinstance(value, bool | np.bool_):
+    if isinstance(value, np.generic):
+        value = value.item()  # numpy's scalars as Python's (np.float64's str is far slower)
+    if isinstance(value, bool):
         return int(value)
-    if isinstance(value, float | np.floating) and math.isnan(value):
+    if isinstance(value, float) and math.isnan(value):
         return None
     return value
 
