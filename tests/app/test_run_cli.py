@@ -163,6 +163,7 @@ def test_run_refuses_a_scenario_whose_drone_starts_on_the_ground(tmp_path):
 
 
 @pytest.mark.timeout(120)
+@pytest.mark.slow
 def test_a_video_that_fails_ends_the_run_with_exit_3_and_the_flights_files_kept(
     tmp_path, monkeypatch, capsys
 ):

@@ -267,6 +267,7 @@ def test_a_render_worker_that_dies_ends_render_video_with_its_error_and_no_video
 
 
 @pytest.mark.timeout(120)
+@pytest.mark.slow
 def test_an_encoder_that_fails_in_a_real_render_ends_it_with_its_error_and_no_video(
     tmp_path, monkeypatch
 ):
