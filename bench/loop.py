@@ -141,7 +141,10 @@ def memory_seconds(
         env["PYTHONPATH"] = os.pathsep.join([str(checkout), *filter(None, [env.get("PYTHONPATH")])])
     run_dir = folder / "run"
     run_dir.mkdir()
-    (run_dir / "scenario.toml").write_text(load_scenario(scenario).text, encoding="utf-8")
+    if checkout is not None:  # its own copy of a packaged scenario, which its loader reads
+        own = checkout / "tetherkite" / "scenarios" / scenario.name
+        scenario = own if own.is_file() else scenario
+    (run_dir / "scenario.toml").write_text(scenario.read_text(encoding="utf-8"), encoding="utf-8")
     proc = subprocess.Popen(
         [sys.executable, "-c", MEMORY_DRIVER, str(run_dir)],
         stdout=subprocess.PIPE,
@@ -234,9 +237,9 @@ def main() -> int:
     print(f"scenario {scenario.stem}, {duration:g} s of sim time, {len(bare)} runs interleaved")
     bytecode = "as it was" if args.no_compile else "compiled first (python -m compileall)"
     print(f"bytecode: {bytecode}")
-    print(f"{'':<26}{'wall s':>8}{'real-time x (range)':>22}{'sim s / CPU s (range)':>24}")
     if against is not None:
-        print(f"against: {against}")
+        print(f"old: {against}")
+    print(f"{'':<26}{'wall s':>8}{'real-time x (range)':>22}{'sim s / CPU s (range)':>24}")
     cases = (
         ("udp", "closed loop, udp (2 proc)"),
         ("against", "closed loop, memory, old"),
