@@ -22,9 +22,9 @@ hands it checked setpoints and requests and reads its state for telemetry. Modes
 - STABILIZED (level hold): level, hold heading, keep the collective in force.
 - The offboard-loss failsafe (level and descend, or hold) and the airborne start's boot hold fly the
   firmware's tethered loops (:class:`tetherkite.autopilot.flight_modes.VerticalSpeedLoop`,
-  :class:`~tetherkite.autopilot.flight_modes.PositionHold`) as before the position controller
-  existed: "level and descend" is the documented failsafe, and the packaged scenarios, which boot
-  airborne, are pinned to those loops by checksums. A mode the client asks for leaves them.
+  :class:`~tetherkite.autopilot.flight_modes.PositionHold`): "level and descend" is the
+  documented failsafe, and the packaged scenarios boot airborne in the hold. A mode the client
+  asks for leaves them.
 
 Landing and arming as PX4: a land detector (:mod:`tetherkite.autopilot.land_detector`, PX4's
 MulticopterLandDetector) at the position-control rate gives ``landed_state`` (:class:`LandedState`,

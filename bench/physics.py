@@ -1,9 +1,8 @@
 """Speed of the bare physics world (rover, drone, tether; no controllers) at 240 Hz.
 
 One physics step is measured as the autopilot drives it (``autopilot/simulator.py``): rotor and
-wheel commands, ``step()``, then ``view()`` (the firmware's per-step read), and the full
-``WorldState`` (``StepView.full()``) at each control tick of ``CONTROL_HZ``, where the truth and
-the tick's telemetry read it. Prints a table of microseconds per step, steps per second and
+wheel commands, ``step()``, then ``state()`` (the firmware's per-step read, which the truth and
+the tick's telemetry read too). Prints a table of microseconds per step, steps per second and
 real-time factor for N = 5, 10, 20, 40 tether segments (best of ``REPEATS`` runs: the machine is
 shared), with the cost of ``step()`` alone and of a step with ``state()`` at every step beside it,
 then, as its last line, one JSON object:
@@ -60,18 +59,13 @@ def measure(n: int, seconds: float = SECONDS) -> tuple[float, float, float]:
         )
         rotors = [math.sqrt(f_eq / (4.0 * w.k_f))] * 4  # Eq. 8
         steps = round(seconds * w.params.physics_hz)
-        per_tick = w.params.physics_hz / CONTROL_HZ
         start = time.perf_counter()
-        tick = 0
-        for k in range(1, steps + 1):
+        for _ in range(steps):
             w.set_rotor_speeds(rotors)
             w.set_rover_brake(False)
             w.set_wheel_speeds(1.0, 1.0)
             w.step()
-            view = w.view()
-            if k >= tick * per_tick - 1e-9:  # the first step at or past the tick's time
-                view.full()
-                tick += 1
+            w.state()  # the firmware's read (the truth's at the ticks is the same object)
         full = min(full, (time.perf_counter() - start) / steps)
         start = time.perf_counter()
         for _ in range(steps):

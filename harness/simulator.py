@@ -120,10 +120,10 @@ class Simulator:
         self.steps = 0
         self.trace: list[tuple[int, float]] | None = [] if trace_setpoints else None
         self._traced_sp = None
-        state = self.world.view()
+        state = self.world.state()
         for v in self.vehicles:
             v.observe(state)
-        #: the world after the last physics step (a StepView: its WorldState is ``full()``)
+        #: the world after the last physics step (a WorldState)
         self.state = state
         #: the sockets to wait on (none on a memory network: its driver never waits)
         self.sockets = [lk.sock for m in self.mavlink for lk in m.links if lk.sock is not None]
@@ -168,9 +168,7 @@ class Simulator:
         self.rover.actuate_winch(world, self.dt)
         world.step()
         self.steps += 1
-        # the firmware's per-step read; the full snapshot only where a tick, a stream or a
-        # command asks for it (StepView)
-        state = world.view()
+        state = world.state()
         self.state = state
         t = float(state.t)
         self.drone.observe(state)
@@ -184,7 +182,7 @@ class Simulator:
     def _record_tick(self) -> None:
         if self.truth is not None:
             c = self.drone.commander
-            self.truth.add_view(self.state, int(c.mode.main), c.armed)
+            self.truth.add(self.state, int(c.mode.main), c.armed)
 
     # -- clocks -------------------------------------------------------------------------
     def run(

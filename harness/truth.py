@@ -115,10 +115,6 @@ class TruthRecorder:
         if self._dir is None:
             self._spool_parent = Path(target).resolve().parent
 
-    def add_view(self, view, drone_mode: int, armed: bool) -> None:
-        """The truth of the step ``view`` (a ``StepView``) shows: its full WorldState."""
-        self.add(view.full(), drone_mode, armed)
-
     def add(self, state, drone_mode: int, armed: bool) -> None:
         self._pending.append((state, drone_mode, bool(armed)))
         self.ticks += 1

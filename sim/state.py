@@ -4,13 +4,14 @@ ENU, SI units; quaternions x, y, z, w as pybullet)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
 
 from tetherkite.sim.loadcell import LoadCellSample
 
-__all__ = ["BodyState", "LoadCellSample", "StepView", "WinchState", "WorldState"]
+__all__ = ["BodyState", "LoadCellSample", "WinchState", "WorldState"]
 
 #: ``WinchState.break_end``: where the tether parted
 BREAK_NONE, BREAK_ROVER_END, BREAK_DRONE_END = 0, 1, 2
@@ -39,8 +40,8 @@ class WinchState:
 
 
 class BodyState(NamedTuple):
-    """A rigid body's base as pybullet reports it (world frame, plain floats): position [m],
-    quaternion (x, y, z, w), velocity [m/s] and angular velocity [rad/s]."""
+    """A rigid body's base (world frame, plain floats): position [m], quaternion (x, y, z, w),
+    velocity [m/s] and angular velocity [rad/s]."""
 
     pos: tuple[float, float, float]
     quat: tuple[float, float, float, float]
@@ -50,6 +51,9 @@ class BodyState(NamedTuple):
 
 @dataclass(frozen=True)
 class WorldState:
+    """The world after a physics step. The firmware reads the vehicles as ``rover`` and
+    ``drone`` (:class:`BodyState`), the truth recorder every field."""
+
     t: float
     rover_pos: np.ndarray
     rover_quat: np.ndarray
@@ -70,58 +74,14 @@ class WorldState:
     #: the winch and the tether's integrity; None without a winch and a breaking_load
     winch: WinchState | None = None
 
-    @property
+    @cached_property
     def rover(self) -> BodyState:
-        """The rover's pose and velocities as a ``StepView`` holds them."""
         return _body(self.rover_pos, self.rover_quat, self.rover_vel, self.rover_omega)
 
-    @property
+    @cached_property
     def drone(self) -> BodyState:
-        """The drone's pose and velocities as a ``StepView`` holds them."""
         return _body(self.drone_pos, self.drone_quat, self.drone_vel, self.drone_omega)
 
 
 def _body(*parts: np.ndarray) -> BodyState:
     return BodyState(*(tuple(part.tolist()) for part in parts))
-
-
-_FIELDS = frozenset(WorldState.__dataclass_fields__)
-
-
-class StepView:
-    """The world after one physics step, as the firmware reads it at every step: ``t``, the
-    vehicles' ``rover`` and ``drone`` (:class:`BodyState`), the step's ``loadcell`` sample,
-    ``winch`` and ``drone_contact_ground``. Any other ``WorldState`` field is read from
-    ``full()``: the step's WorldState (the one ``World.state()`` gives), built the first time it
-    is asked for from what the step left, so still exact after later steps.
-
-    Why two types: building the WorldState (the tether's momentum walk) costs about as much as a
-    physics step, and only the control ticks, the truth and a few streams need it (measured:
-    building it at every step makes a paper-fuzzy run 1.22x as long).
-    """
-
-    __slots__ = (
-        "t", "rover", "drone", "loadcell", "winch", "drone_contact_ground", "_build", "_full",
-    )  # fmt: skip
-
-    def __init__(self, t, rover, drone, loadcell, winch, drone_contact_ground, build):
-        self.t = t
-        self.rover = rover
-        self.drone = drone
-        self.loadcell = loadcell
-        self.winch = winch
-        self.drone_contact_ground = drone_contact_ground
-        self._build = build  # build(view) -> the view's WorldState
-        self._full: WorldState | None = None
-
-    def full(self) -> WorldState:
-        """The step's WorldState (built once)."""
-        if self._full is None:
-            self._full = self._build(self)
-        return self._full
-
-    def __getattr__(self, name: str):
-        # only for names that are not slots: the WorldState fields beyond the step's own
-        if name in _FIELDS:
-            return getattr(self.full(), name)
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")

@@ -208,10 +208,9 @@ class Tether:
         self._half = 0.5 * seg
         self.drone_attach_local = drone_attach_local
         self.f_element = (0.0, 0.0, 0.0)  # force of the element on the rover (world)
-        #: what the last step left for the momentum walk (``walk``), None before the first
-        self.walk_inputs: tuple | None = None
-        #: the drag of the last ``apply_drag`` on each link (a new list each step: a pending
-        #: walk keeps the one of its step)
+        self.f_drone = (0.0, 0.0, 0.0)  # force of the tether on the drone (world)
+        self.seg_tension = [0.0] * n  # tension of each link [N]
+        #: the drag of the last ``apply_drag`` on each link
         self.drag = [(0.0, 0.0, 0.0)] * n
         # the element (``tetherkite.sim.winch`` changes these; as here it is the paper's):
         self.k, self.c = params.stiffness, params.damping  # K(l), C(l)
@@ -344,27 +343,18 @@ class Tether:
         return contact
 
     def after_step(self) -> None:
-        """Read the chain and its ground contacts; the momentum walk from the rover end
-        (``seg_tension``, ``f_drone``) waits until one of them is read."""
+        """Read the chain and its ground contacts, and walk the momentum balance from the
+        rover end: ``seg_tension``, ``f_drone``."""
         v_prev = self.vel
         self.read()
         # the contacts now (pybullet's are the last step's); the rest is this step's values
-        self.walk_inputs = (
-            self.vel,
-            v_prev,
-            self.axis,
-            self.drag,
-            self.f_element,
-            self._contact_forces(),
+        self.f_drone, self.seg_tension = self.walk(
+            self.vel, v_prev, self.axis, self.drag, self.f_element, self._contact_forces()
         )
 
-    def walk(self, inputs: tuple | None) -> tuple[tuple[float, float, float], list[float]]:
-        """(f_drone, seg_tension) of the step whose ``after_step`` left ``inputs``
-        (``walk_inputs`` then; a function of them alone, so it may run steps later): the
-        momentum balance of each link over that step, walked from the rover end."""
-        if inputs is None:
-            return (0.0, 0.0, 0.0), [0.0] * self.n  # before the first step
-        v_now, v_prev, axes, drags, f_el, contact = inputs
+    def walk(self, v_now, v_prev, axes, drags, f_el, contact):
+        """(f_drone, seg_tension): the momentum balance of each link over a step, walked from
+        the rover end (module docstring)."""
         m, inv_dt = self.m, 1.0 / self.dt
         fpx, fpy, fpz = f_el  # minus the force on link 0 from the element
         fpx, fpy, fpz = -fpx, -fpy, -fpz

@@ -19,16 +19,15 @@ paper's airframe) rests on the plane, so a drone can start landed (``ground-star
 0.03 m up, rotors stopped) and take off. ``WorldState.drone_contact_ground`` is the contact
 query between that box and the plane.
 
-``view()`` is what the firmware reads after every step (``StepView``: the vehicles' poses and
-velocities as named fields); its full ``WorldState`` is built when first asked for.
+``state()`` is the world after the last step, as the firmware reads it (the vehicles as named
+fields, ``WorldState.rover`` / ``.drone``) and the truth records it.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -36,25 +35,13 @@ import pybullet as p
 from tetherkite.common.urdf import DRONE_URDF, ROVER_URDF, urdf_mass
 from tetherkite.sim.loadcell import LoadCell, LoadCellSample
 from tetherkite.sim.params import WorldParams, parse_world_params
-from tetherkite.sim.state import BodyState, StepView, WorldState
+from tetherkite.sim.state import BodyState, WorldState
 from tetherkite.sim.tether import GROUP_CHAIN, GROUP_WORLD, Tether
 from tetherkite.sim.vehicles import asset_path, rover_properties
 from tetherkite.sim.winch import Winch
 from tetherkite.sim.wind import WindField, drag_force
 
 LEFT_WHEEL, RIGHT_WHEEL = 0, 1  # joint indices in rover.urdf
-
-
-class StepLeft(NamedTuple):
-    """What a step leaves for its WorldState beside the StepView's own fields: plain data that
-    the next step replaces, never changes."""
-
-    rotor_speeds: tuple[float, float, float, float]
-    tension_rover: tuple[float, float, float]  # the element's force on the rover
-    walk: tuple | None  # the tether's momentum-walk inputs (``Tether.walk``)
-    wind_force: tuple[float, float, float]
-    joints: list  # the chain's N + 1 joint points
-    parted: bool
 
 
 def rotor_positions(arm: float) -> np.ndarray:
@@ -225,7 +212,7 @@ class World:
         self._arm = float(dc["arm_length"])
         self.wind_force = (0.0, 0.0, 0.0)
         self._sample: LoadCellSample | None = None
-        self._view: StepView | None = None
+        self._state: WorldState | None = None
 
     # -- commands -------------------------------------------------------------------------
     @property
@@ -338,9 +325,9 @@ class World:
         )
 
     def resync(self) -> None:
-        """Forget the view of the last step. Call it after moving a body with pybullet directly
-        (a test rig's reset)."""
-        self._view = None
+        """Forget the state of the last step. Call it after moving a body with pybullet
+        directly (a test rig's reset)."""
+        self._state = None
 
     def step(self) -> None:
         """One physics step of dt with the commands last set."""
@@ -381,7 +368,7 @@ class World:
         self.step_count += 1
         tether.after_step()
         self._sample = self.loadcell.update(self.step_count * self.dt, tether.f_element)
-        self._view = None
+        self._state = None
 
     def run(self, seconds: float) -> None:
         """Step for the given sim time (rounded to whole steps)."""
@@ -389,31 +376,39 @@ class World:
             self.step()
 
     # -- reading --------------------------------------------------------------------------
-    def view(self) -> StepView:
-        """The world after the last step as the firmware reads it every step (cached until the
-        next one): the vehicles' float tuples now, the full snapshot on demand (``StepView``)."""
-        if self._view is None:
-            contact = p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=self.cid)
-            tether = self.tether
-            left = StepLeft(
-                self._rotor_w, tether.f_element, tether.walk_inputs, self.wind_force,
-                tether.joints, tether.parted,
-            )  # fmt: skip
-            self._view = StepView(
-                self.t,
-                self._body(self.rover_id),
-                self._body(self.drone_id),
-                self._sample,
-                None if self.winch is None else self.winch.state(),
-                bool(contact),
-                # a function of plain data and the tether (not of the world: no reference cycle)
-                functools.partial(_world_state, tether, self._anchor_local, left),
-            )
-        return self._view
-
     def state(self) -> WorldState:
-        """A snapshot after the last step (cached until the next one)."""
-        return self.view().full()
+        """The world after the last step (built once per step)."""
+        if self._state is None:
+            rover, drone, tether = self._body(self.rover_id), self._body(self.drone_id), self.tether
+            # the element (rest length 0, or the line paid out beyond the chain): drawn from
+            # the anchor, unless the tether has parted there
+            first = tether.joints[0] if tether.parted else self.rover_anchor()[0]
+            contact = p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=self.cid)
+
+            def vec(v) -> np.ndarray:
+                return np.array(v, dtype=float)
+
+            self._state = WorldState(
+                t=self.t,
+                rover_pos=vec(rover.pos),
+                rover_quat=vec(rover.quat),
+                rover_vel=vec(rover.vel),
+                rover_omega=vec(rover.omega),
+                drone_pos=vec(drone.pos),
+                drone_quat=vec(drone.quat),
+                drone_vel=vec(drone.vel),
+                drone_omega=vec(drone.omega),
+                rotor_speeds=vec(self._rotor_w),
+                tension_rover=vec(tether.f_element),
+                tension_drone=vec(tether.f_drone),
+                tether_points=vec([first, *tether.joints[1:]]),
+                tether_segment_tension=vec(tether.seg_tension),
+                wind_force=vec(self.wind_force),
+                loadcell=self._sample,
+                drone_contact_ground=bool(contact),
+                winch=None if self.winch is None else self.winch.state(),
+            )
+        return self._state
 
     def hover_speed(self) -> float:
         """Rotor speed [rad/s] whose four thrusts carry the drone's weight alone."""
@@ -435,37 +430,3 @@ class World:
             self.close()
         except Exception:
             pass
-
-
-def _world_state(tether: Tether, anchor_local, left: StepLeft, view: StepView) -> WorldState:
-    """The WorldState of the step ``view`` was taken at, from what that step ``left`` and the
-    world's ``tether`` (its momentum walk) and rover anchor."""
-    f_drone, seg_tension = tether.walk(left.walk)
-    # the element (rest length 0, or the line paid out beyond the chain): draw it from the
-    # anchor, unless the tether has parted there
-    first = left.joints[0] if left.parted else point_on_body(*view.rover, anchor_local)[0]
-    rover, drone = view.rover, view.drone
-
-    def vec(v) -> np.ndarray:
-        return np.array(v, dtype=float)
-
-    return WorldState(
-        t=view.t,
-        rover_pos=vec(rover.pos),
-        rover_quat=vec(rover.quat),
-        rover_vel=vec(rover.vel),
-        rover_omega=vec(rover.omega),
-        drone_pos=vec(drone.pos),
-        drone_quat=vec(drone.quat),
-        drone_vel=vec(drone.vel),
-        drone_omega=vec(drone.omega),
-        rotor_speeds=vec(left.rotor_speeds),
-        tension_rover=vec(left.tension_rover),
-        tension_drone=vec(f_drone),
-        tether_points=vec([first, *left.joints[1:]]),
-        tether_segment_tension=vec(seg_tension),
-        wind_force=vec(left.wind_force),
-        loadcell=view.loadcell,
-        drone_contact_ground=view.drone_contact_ground,
-        winch=view.winch,
-    )

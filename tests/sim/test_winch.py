@@ -303,7 +303,7 @@ def test_winch_state_is_the_frozen_dataclass_of_the_drum():
     w.set_winch_rate(0.3)
     for _ in range(48):
         w.step()
-    s = w.view().winch
+    s = w.state().winch
     drum = w.winch
     expected = WinchState(
         length=drum.length, speed=drum.speed, relaxed=drum.relaxed, broken=drum.broken,
