@@ -130,7 +130,7 @@ def test_builders_read_the_steps_tuples_as_the_snapshot_holds_them_and_pack_as_o
             for m in (d, r)
             for n in ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")
         }
-        full = sim.state.full()  # the numpy snapshot the builders read before
+        full = sim.state  # the numpy snapshot the builders read before
         ms = d.time_boot_ms
         dp = frames.enu_to_ned_floats(full.drone_pos.tolist())
         dv = frames.enu_to_ned_floats(full.drone_vel.tolist())
