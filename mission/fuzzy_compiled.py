@@ -108,15 +108,15 @@ class CompiledFuzzy:
         cut = cuts[self.used_out][:, None]  # (K, 1)
         # where each MF crosses its cut (scikit-fuzzy uses '>' for a zero cut, '>=' otherwise)
         above = np.where(cut == 0.0, mf > cut, mf >= cut)
-        k, i = np.nonzero(above[:, 1:] != above[:, :-1])
+        k, i = np.nonzero(above[:, 1:] != above[:, :-1])  # term k crosses in [uo[i], uo[i + 1]]
+        t = (cut[k, 0] - mf[k, i]) / (mf[k, i + 1] - mf[k, i])  # where along that interval
         uo = self.uo
-        crossings = uo[i] + (cut[k, 0] - mf[k, i]) * (uo[i + 1] - uo[i]) / (mf[k, i + 1] - mf[k, i])
-        # the aggregated set on the universe upsampled with the crossings: on the universe's own
-        # points the MFs are their samples; a point twice only adds a zero-width trapezoid
+        crossings = uo[i] + t * (uo[i + 1] - uo[i])
+        # the aggregated set on the universe upsampled with the crossings (every term's MF there
+        # interpolated); a point twice only adds a zero-width trapezoid
         x = np.concatenate((uo, crossings))
-        y = np.concatenate(
-            (np.fmin(mf, cut).max(axis=0), np.fmin(interp_rows(uo, mf, crossings), cut).max(axis=0))
-        )
+        at_crossings = mf[:, i] + t * (mf[:, i + 1] - mf[:, i])
+        y = np.concatenate((np.fmin(mf, cut).max(axis=0), np.fmin(at_crossings, cut).max(axis=0)))
         order = np.argsort(x)
         x, y = x[order], y[order]
         # each trapezoid's area and moment about 0 (scikit-fuzzy's per-interval cases in one form)
