@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tetherkite.common.frames import matrix_to_quat_wxyz, zyx_euler_from_matrix
+from tetherkite.common.frames import rows_to_quat_wxyz, zyx_euler_from_rows
 
 #: Standard gravity [m/s^2], PX4's ``CONSTANTS_ONE_G`` (src/lib/geo/geo.h).
 CONSTANTS_ONE_G = 9.80665
@@ -197,13 +197,6 @@ def _unit(v: np.ndarray) -> np.ndarray:
         return v / np.linalg.norm(v)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for 3-vectors (np.cross costs tens of microseconds a call on 3-vectors)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
-
-
 def constrain_xy(v0: np.ndarray, v1: np.ndarray, max_norm: float) -> np.ndarray:
     """ControlMath::constrainXY: v0 + v1 limited to ``max_norm``, v0 having priority.
 
@@ -299,17 +292,17 @@ def thrust_to_attitude(thr_sp: np.ndarray, yaw_sp: float, yaw_rate: float) -> At
         body_z = _DOWN.copy()
     body_z = _unit(body_z)
     y_c = np.array([-math.sin(yaw_sp), math.cos(yaw_sp), 0.0])
-    body_x = _cross(y_c, body_z)
+    body_x = np.cross(y_c, body_z)
     if body_z[2] < 0.0:
         body_x = -body_x
     if abs(body_z[2]) < 1e-6:
         body_x = _DOWN.copy()
     body_x = _unit(body_x)
-    body_y = _cross(body_z, body_x)
-    r_sp = np.column_stack((body_x, body_y, body_z))
-    roll, pitch, yaw = zyx_euler_from_matrix(r_sp)
+    body_y = np.cross(body_z, body_x)
+    r_sp = np.column_stack((body_x, body_y, body_z)).ravel().tolist()
+    roll, pitch, yaw = zyx_euler_from_rows(r_sp)
     return AttitudeSetpoint(
-        q_d=matrix_to_quat_wxyz(r_sp),
+        q_d=np.array(rows_to_quat_wxyz(r_sp)),
         roll=roll,
         pitch=pitch,
         yaw=yaw,

@@ -139,7 +139,7 @@ class RoverControl(VehicleControl):
                 px, py, goal, vel, p.rover_speed_gain, p.rover_max_speed, p.rover_accept_radius
             )
         self.v_ref = v_ref
-        yaw = frames.paper_yaw_of_quat_xyzw(s.rover.quat)
+        yaw = frames.paper_euler_from_rows(frames.quat_xyzw_rows(s.rover.quat))[2]
         v, w = unicycle_command(v_ref, yaw, p.rover_heading_gain)
         ph = self.physics
         self.wheels = wheel_speeds(v, w, ph.wheel_radius, ph.track, ph.max_wheel_speed)

@@ -1,5 +1,5 @@
 """The one frames module of both ends (common/frames.py, docs/interfaces.md): pinned by numbers,
-against scipy's rotations and pymavlink's quaternion, and its float forms against numpy."""
+against scipy's rotations and pymavlink's quaternion."""
 
 import math
 
@@ -30,11 +30,16 @@ def test_enu_ned_numbers():
     assert np.array_equal(frames.ned_to_enu([2.0, 1.0, -3.0]), [1.0, 2.0, 3.0])
     assert np.array_equal(frames.ned_to_enu(frames.enu_to_ned([4, -5, 6])), [4, -5, 6])
     for v in np.random.default_rng(3).normal(size=(50, 3)):
-        assert frames.enu_to_ned_floats(v.tolist()) == tuple(frames.enu_to_ned(v))
-    with pytest.raises(ValueError, match="3 finite"):
-        frames.ned_to_enu([1.0, 2.0])
-    with pytest.raises(ValueError, match="3 finite"):
-        frames.enu_to_ned([1.0, 2.0, math.nan])
+        assert np.array_equal(frames.enu_to_ned(v), frames.P_ENU_NED @ v)
+        assert np.array_equal(frames.enu_to_ned(tuple(v.tolist())), frames.P_ENU_NED @ v)
+
+
+def test_vec3_floats_checks_three_finite_numbers():
+    assert frames.vec3_floats(np.array([1, 2, 3]), "v") == (1.0, 2.0, 3.0)
+    assert all(type(c) is float for c in frames.vec3_floats(np.arange(3.0), "v"))
+    for bad in ([1.0, 2.0], [1.0, 2.0, 3.0, 4.0], [1.0, 2.0, math.nan], (math.inf, 0, 0), "abc"):
+        with pytest.raises(ValueError, match="velocity: expected 3 finite numbers"):
+            frames.vec3_floats(bad, "velocity")
 
 
 def test_heading_frame():
@@ -150,21 +155,18 @@ def test_rotation_rows_against_scipy():
         assert np.allclose(np.array(rows).reshape(3, 3), r, atol=1e-14)
         # Z-X-Y angles of Eq. 3 rebuild the rotation (every rotation has them)
         assert np.allclose(frames.paper_rotation(*frames.paper_euler_from_rows(rows)), r)
-        assert frames.paper_yaw_of_quat_xyzw(q.tolist()) == frames.paper_euler_from_rows(rows)[2]
         m_ned = p @ np.array(rows).reshape(3, 3) @ q_flip
         rows_ned = frames.rows_enu_flu_to_ned_frd(rows)
         assert np.array_equal(np.array(rows_ned).reshape(3, 3), m_ned)
         assert frames.rows_enu_flu_to_ned_frd(rows_ned) == rows  # its own inverse
-        # MAVLink's Z-Y-X angles rebuild it too, and the matrix form is the rows form
+        # MAVLink's Z-Y-X angles rebuild it too
         roll, pitch, yaw = frames.zyx_euler_from_rows(rows_ned)
         assert np.allclose(Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix(), m_ned)
-        assert frames.zyx_euler_from_matrix(m_ned) == (roll, pitch, yaw)
         # R^T omega: numpy's product may round differently (fused multiply-add), not more
         assert np.allclose(frames.body_rate_flu_rows(rows, w.tolist()), r.T @ w, atol=1e-15)
         q_mav = frames.rows_to_quat_wxyz(rows_ned)
         assert np.allclose(_matrix_wxyz(q_mav), m_ned, atol=1e-12)
         assert q_mav[0] >= 0.0
-        assert np.array_equal(frames.matrix_to_quat_wxyz(m_ned), q_mav)
 
 
 @pytest.mark.parametrize("axis", [(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, -2, 3)])
