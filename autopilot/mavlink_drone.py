@@ -231,7 +231,7 @@ class DroneMavlink(MavlinkVehicle):
         if pose is None:
             return None
         (n, e, d), (vn, ve, _), _ = pose
-        lat, lon, alt = self.origin.to_global_floats(n, e, d)
+        lat, lon, alt = self.origin.to_global(n, e, d)
         sats = self.gps_satellites()
         fix = mavlink2.GPS_FIX_TYPE_3D_FIX if sats >= 4 else mavlink2.GPS_FIX_TYPE_NO_FIX
         alt_mm = int(round(alt * 1000.0))

@@ -308,7 +308,7 @@ class MavlinkVehicle:
     def _home_global(self) -> tuple[float, float, float]:
         """Home's latitude, longitude [deg] and altitude [m AMSL]."""
         n, e, d = (float(v) for v in self.control.home_ned)
-        return self.origin.to_global_floats(n, e, d)
+        return self.origin.to_global(n, e, d)
 
     def _msg_LOCAL_POSITION_NED(self):
         pose = self.pose_ned()
@@ -326,7 +326,7 @@ class MavlinkVehicle:
         if pose is None or self.gps_satellites() < 4:
             return None  # no global position without a GPS fix (EKF2 has no other source here)
         (n, e, d), (vn, ve, vd), yaw = pose
-        lat, lon, alt = self.origin.to_global_floats(n, e, d)
+        lat, lon, alt = self.origin.to_global(n, e, d)
         home_d = float(self.control.home_ned[2])
         return (
             self.time_boot_ms,

@@ -19,18 +19,14 @@ and the inverse, with x_r = x / R, y_r = y / R, c = sqrt(x_r^2 + y_r^2):
 
 Distances from the reference are exact great-circle distances (hence "equidistant"), so the
 projection's error grows only with distance between two points far from the origin. PX4 holds
-x, y as float32 (about 1 mm resolution at 10 km); these are float64.
-
-Pure numpy and stdlib: the bottom layer (``tetherkite.common``).
+x, y as float32 (about 1 mm resolution at 10 km); these are float64. One point at a time, as
+PX4 projects: stdlib ``math`` only, the bottom layer (``tetherkite.common``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
-
-import numpy as np
 
 #: Earth radius of PX4's spherical model [m] (src/lib/geo/geo.h).
 CONSTANTS_RADIUS_OF_EARTH = 6371000.0
@@ -43,9 +39,8 @@ PX4_SITL_HOME = (47.397742, 8.545594, 488.0)
 class MapProjection:
     """PX4's MapProjection about (``ref_lat``, ``ref_lon``) in degrees.
 
-    :meth:`project` maps latitude/longitude to (x north, y east) metres, :meth:`reproject`
-    back; both take scalars or numpy arrays.
-    """
+    :meth:`project` maps a latitude/longitude to (x north, y east) metres, :meth:`reproject`
+    back."""
 
     ref_lat: float
     ref_lon: float
@@ -54,39 +49,33 @@ class MapProjection:
         if not (-90.0 <= self.ref_lat <= 90.0 and -180.0 <= self.ref_lon <= 180.0):
             raise ValueError(f"reference ({self.ref_lat}, {self.ref_lon}) is not a lat/lon")
 
-    def project(self, lat, lon) -> tuple[np.ndarray, np.ndarray]:
+    def project(self, lat: float, lon: float) -> tuple[float, float]:
         """MapProjection::project: (x north, y east) [m] of (lat, lon) [deg]."""
         lat0 = math.radians(self.ref_lat)
         sin_lat0, cos_lat0 = math.sin(lat0), math.cos(lat0)
-        lat_rad = np.radians(lat)
-        d_lon = np.radians(lon) - math.radians(self.ref_lon)
-        sin_lat, cos_lat = np.sin(lat_rad), np.cos(lat_rad)
-        cos_d_lon = np.cos(d_lon)
-        c = np.arccos(np.clip(sin_lat0 * sin_lat + cos_lat0 * cos_lat * cos_d_lon, -1.0, 1.0))
-        sin_c = np.sin(c)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            k = np.where(np.abs(c) > 0.0, c / sin_c, 1.0)
+        lat_rad = math.radians(lat)
+        d_lon = math.radians(lon) - math.radians(self.ref_lon)
+        sin_lat, cos_lat = math.sin(lat_rad), math.cos(lat_rad)
+        cos_d_lon = math.cos(d_lon)
+        c = math.acos(min(max(sin_lat0 * sin_lat + cos_lat0 * cos_lat * cos_d_lon, -1.0), 1.0))
+        k = c / math.sin(c) if c != 0.0 else 1.0
         x = k * (cos_lat0 * sin_lat - sin_lat0 * cos_lat * cos_d_lon) * CONSTANTS_RADIUS_OF_EARTH
-        y = k * cos_lat * np.sin(d_lon) * CONSTANTS_RADIUS_OF_EARTH
+        y = k * cos_lat * math.sin(d_lon) * CONSTANTS_RADIUS_OF_EARTH
         return x, y
 
-    def reproject(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+    def reproject(self, x: float, y: float) -> tuple[float, float]:
         """MapProjection::reproject: (lat, lon) [deg] of (x north, y east) [m]."""
+        x_rad = x / CONSTANTS_RADIUS_OF_EARTH
+        y_rad = y / CONSTANTS_RADIUS_OF_EARTH
+        c = math.hypot(x_rad, y_rad)
+        if c == 0.0:
+            return self.ref_lat, self.ref_lon
         lat0 = math.radians(self.ref_lat)
         sin_lat0, cos_lat0 = math.sin(lat0), math.cos(lat0)
-        x_rad = np.asarray(x, dtype=float) / CONSTANTS_RADIUS_OF_EARTH
-        y_rad = np.asarray(y, dtype=float) / CONSTANTS_RADIUS_OF_EARTH
-        c = np.hypot(x_rad, y_rad)
-        sin_c, cos_c = np.sin(c), np.cos(c)
-        at_ref = c == 0.0
-        c_safe = np.where(at_ref, 1.0, c)
-        arg = np.clip(cos_c * sin_lat0 + x_rad * sin_c * cos_lat0 / c_safe, -1.0, 1.0)
-        lat = np.where(at_ref, lat0, np.arcsin(arg))
-        lon = math.radians(self.ref_lon) + np.arctan2(
-            y_rad * sin_c, c_safe * cos_lat0 * cos_c - x_rad * sin_lat0 * sin_c
-        )
-        lon = np.where(at_ref, math.radians(self.ref_lon), lon)
-        return np.degrees(lat), np.degrees(lon)
+        sin_c, cos_c = math.sin(c), math.cos(c)
+        lat = math.asin(min(max(cos_c * sin_lat0 + x_rad * sin_c * cos_lat0 / c, -1.0), 1.0))
+        d_lon = math.atan2(y_rad * sin_c, c * cos_lat0 * cos_c - x_rad * sin_lat0 * sin_c)
+        return math.degrees(lat), math.degrees(math.radians(self.ref_lon) + d_lon)
 
 
 @dataclass(frozen=True)
@@ -103,48 +92,23 @@ class GeodeticOrigin:
     def projection(self) -> MapProjection:
         return MapProjection(self.lat, self.lon)
 
-    def to_global(self, north, east, down) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def to_global(self, north: float, east: float, down: float) -> tuple[float, float, float]:
         """(lat [deg], lon [deg], alt [m AMSL]) of a NED position."""
         lat, lon = self.projection.reproject(north, east)
-        return lat, lon, self.alt - np.asarray(down, dtype=float)
+        return lat, lon, self.alt - down
 
-    @cached_property
-    def _sin_cos_lat0(self) -> tuple[float, float]:
-        lat0 = math.radians(self.lat)
-        return math.sin(lat0), math.cos(lat0)
-
-    def to_global_floats(
-        self, north: float, east: float, down: float
-    ) -> tuple[float, float, float]:
-        """:meth:`to_global` of one position, in plain floats (``math``, no numpy): the
-        telemetry path, which converts one position per message at up to 50 Hz per link."""
-        sin_lat0, cos_lat0 = self._sin_cos_lat0
-        x_rad = north / CONSTANTS_RADIUS_OF_EARTH
-        y_rad = east / CONSTANTS_RADIUS_OF_EARTH
-        c = math.hypot(x_rad, y_rad)
-        if c == 0.0:
-            return self.lat, self.lon, self.alt - down
-        sin_c, cos_c = math.sin(c), math.cos(c)
-        arg = min(max(cos_c * sin_lat0 + x_rad * sin_c * cos_lat0 / c, -1.0), 1.0)
-        lon = math.atan2(y_rad * sin_c, c * cos_lat0 * cos_c - x_rad * sin_lat0 * sin_c)
-        return (
-            math.degrees(math.asin(arg)),
-            math.degrees(math.radians(self.lon) + lon),
-            self.alt - down,
-        )
-
-    def to_local(self, lat, lon, alt) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def to_local(self, lat: float, lon: float, alt: float) -> tuple[float, float, float]:
         """(north, east, down) [m] of a latitude, longitude [deg] and altitude [m AMSL]."""
         north, east = self.projection.project(lat, lon)
-        return north, east, self.alt - np.asarray(alt, dtype=float)
+        return north, east, self.alt - alt
 
 
-def distance_m(lat_now, lon_now, lat_next, lon_next) -> np.ndarray:
+def distance_m(lat_now: float, lon_now: float, lat_next: float, lon_next: float) -> float:
     """Great-circle distance [m] on PX4's sphere, as get_distance_to_next_waypoint
     (src/lib/geo/geo.cpp, haversine): a = sin^2(dlat/2) + sin^2(dlon/2) cos(lat1) cos(lat2),
     d = 2 R atan2(sqrt(a), sqrt(1 - a))."""
-    lat1, lat2 = np.radians(lat_now), np.radians(lat_next)
+    lat1, lat2 = math.radians(lat_now), math.radians(lat_next)
     d_lat = lat2 - lat1
-    d_lon = np.radians(lon_next) - np.radians(lon_now)
-    a = np.sin(d_lat / 2) ** 2 + np.sin(d_lon / 2) ** 2 * np.cos(lat1) * np.cos(lat2)
-    return CONSTANTS_RADIUS_OF_EARTH * 2.0 * np.arctan2(np.sqrt(a), np.sqrt(1.0 - a))
+    d_lon = math.radians(lon_next) - math.radians(lon_now)
+    a = math.sin(d_lat / 2) ** 2 + math.sin(d_lon / 2) ** 2 * math.cos(lat1) * math.cos(lat2)
+    return CONSTANTS_RADIUS_OF_EARTH * 2.0 * math.atan2(math.sqrt(a), math.sqrt(1.0 - a))

@@ -54,9 +54,10 @@ def test_distance_from_the_reference_is_the_great_circle_distance():
     rng = np.random.default_rng(1)
     lat = PX4_SITL_HOME[0] + rng.uniform(-0.09, 0.09, 200)
     lon = PX4_SITL_HOME[1] + rng.uniform(-0.13, 0.13, 200)
-    x, y = home.project(lat, lon)
-    d = distance_m(PX4_SITL_HOME[0], PX4_SITL_HOME[1], lat, lon)
-    np.testing.assert_allclose(np.hypot(x, y), d, rtol=0, atol=1e-6)
+    for la, lo in zip(lat, lon, strict=True):
+        x, y = home.project(la, lo)
+        d = distance_m(PX4_SITL_HOME[0], PX4_SITL_HOME[1], la, lo)
+        assert math.hypot(x, y) == pytest.approx(d, rel=0, abs=1e-6)
 
 
 @pytest.mark.parametrize("ref", [PX4_SITL_HOME[:2], (0.0, 0.0), (-33.9, 151.2), (69.6, 18.9)])
@@ -67,11 +68,12 @@ def test_round_trip_below_a_millimetre_over_10_km(ref):
     east = rng.uniform(-10_000, 10_000, 500)
     north = np.concatenate([north, [10_000.0, 0.0, -10_000.0, 7071.0, 1e-3]])
     east = np.concatenate([east, [0.0, 10_000.0, 0.0, 7071.0, 0.0]])
-    lat, lon = proj.reproject(north, east)
-    n2, e2 = proj.project(lat, lon)
-    assert np.max(np.hypot(n2 - north, e2 - east)) < 1e-3
-    lat2, lon2 = proj.reproject(n2, e2)
-    assert np.max(np.abs(lat2 - lat)) < 1e-9 and np.max(np.abs(lon2 - lon)) < 1e-9
+    for n, e in zip(north, east, strict=True):
+        lat, lon = proj.reproject(n, e)
+        n2, e2 = proj.project(lat, lon)
+        assert math.hypot(n2 - n, e2 - e) < 1e-3
+        lat2, lon2 = proj.reproject(n2, e2)
+        assert abs(lat2 - lat) < 1e-9 and abs(lon2 - lon) < 1e-9
 
 
 def test_north_is_x_and_east_is_y():
@@ -93,14 +95,3 @@ def test_altitude_is_ref_alt_minus_down():
 def test_rejects_a_reference_that_is_not_a_lat_lon():
     with pytest.raises(ValueError):
         MapProjection(123.0, 0.0)
-
-
-def test_the_scalar_telemetry_path_is_the_array_projection():
-    o = GeodeticOrigin(47.397742, 8.545594, 488.0)
-    rng = np.random.default_rng(3)
-    for n, e, d in [(0.0, 0.0, 0.0), *rng.uniform(-2000.0, 2000.0, (200, 3))]:
-        lat, lon, alt = o.to_global(n, e, d)
-        got = o.to_global_floats(float(n), float(e), float(d))
-        assert got[0] == pytest.approx(float(lat), abs=1e-12)
-        assert got[1] == pytest.approx(float(lon), abs=1e-12)
-        assert got[2] == float(alt)
