@@ -24,7 +24,6 @@ import struct
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tetherkite.autopilot.streams import ONBOARD, PX4_STREAM_HZ, StreamScheduler
-from tetherkite.common import mavlink_codec
 from tetherkite.common.endpoint import MavlinkEndpoint
 from tetherkite.common.transport import UDP
 
@@ -115,22 +114,20 @@ class UdpLink(MavlinkEndpoint):
         self.send_frames(frames or (), self.peer or self.dest)
 
     def send(self, msg) -> None:
-        """Pack and send one pymavlink message object (sequence and signature added here), by
-        tetherkite.common.mavlink_codec: pymavlink's ``mav.send`` bytes, at less cost.
+        """Pack and send one pymavlink message object (sequence and signature added here).
 
         A value that cannot be packed (e.g. a float beyond float32) is counted, not raised: the
         simulation must not stop because one telemetry message is unsendable."""
         try:
-            mavlink_codec.send(self.mav, msg)
+            self.mav.send(msg)
         except UNPACKABLE:
             self.send_errors += 1
 
     def send_fields(self, cls, fields) -> None:
-        """:meth:`send` of ``cls(*fields)`` without the message object
-        (tetherkite.common.mavlink_codec.send_fields: the same frame), unpackable values counted
-        in ``send_errors`` likewise."""
+        """:meth:`send` of ``cls(*fields)``: a message class and its constructor's arguments
+        (the vehicle's telemetry builders give those), unpackable values counted likewise."""
         try:
-            mavlink_codec.send_fields(self.mav, cls, fields)
+            self.mav.send(cls(*fields))
         except UNPACKABLE:
             self.send_errors += 1
 

@@ -8,9 +8,9 @@ module sits beside commander and the controllers.
 
 - Telemetry: message ``NAME``'s fields are built by the method ``_msg_NAME``: the pymavlink
   constructor's arguments as a tuple (None while there is nothing to say), only when it is due or
-  asked for, once per physics step however many links want it. A stream is packed straight from
-  them (:func:`tetherkite.common.mavlink_codec.send_fields`: pymavlink's bytes, no message
-  object); :meth:`MavlinkVehicle.build` and REQUEST_MESSAGE make the message object.
+  asked for, once per physics step however many links want it; the link makes the pymavlink
+  message of them and sends it (:meth:`tetherkite.autopilot.link.UdpLink.send_fields`), as
+  :meth:`MavlinkVehicle.build` and REQUEST_MESSAGE do.
   ``streamed`` lists the streams; each link has its own rates, PX4 SITL's defaults for its mode
   (:mod:`tetherkite.autopilot.streams`: the offboard port "onboard", the ground-station port
   "normal"). SET_MESSAGE_INTERVAL changes the rates of the link it arrives on only, REQUEST_MESSAGE

@@ -5,10 +5,10 @@
 - :func:`udp_socket`, :func:`read_datagram` (from tetherkite.common.transport): an IPv4 UDP
   socket, bound, non-blocking; the next waiting datagram, or None when nothing is waiting;
 - :class:`MavlinkEndpoint`: one transport (a UDP socket, or a memory one of
-  tetherkite.common.transport for runs in one process) and one MAVLink 2 codec, signing optional
-  (incoming signatures checked by tetherkite.common.signing's VerifyingMAVLink), each datagram
-  parsed from a clean parser state (garbage counted, never raised), frames sent one a datagram
-  or batched.
+  tetherkite.common.transport for runs in one process) and one pymavlink MAVLink 2 codec, signing
+  optional (incoming signatures checked by tetherkite.common.signing's VerifyingMAVLink), each
+  datagram parsed on its own (garbage counted, never raised), frames sent one a datagram or
+  batched.
 
 Who is answered, what must be signed and what is logged is the users' policy: the vehicle side
 (tetherkite.autopilot.link), the ground client (tetherkite.mission.link), the test probe
@@ -22,7 +22,6 @@ from collections.abc import Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tetherkite.common.mavlink_codec import parse_datagram
 from tetherkite.common.signing import VerifyingMAVLink, signing_clock
 from tetherkite.common.transport import (  # noqa: F401 - udp_socket, read_datagram: re-exported
     MAX_DATAGRAM,
@@ -108,16 +107,16 @@ def _reset_parser(mav: mavlink2.MAVLink) -> None:
 class MavlinkEndpoint:
     """A MAVLink 2 endpoint: one transport bound to (``host``, ``port``) on ``network`` (a
     non-blocking UDP socket unless a :class:`tetherkite.common.transport.MemoryNetwork` is
-    given; ``sock`` is that socket, None in memory) and one codec sending as ``sysid``/``compid``.
+    given; ``sock`` is that socket, None in memory) and one pymavlink codec sending as
+    ``sysid``/``compid``.
 
     With a 32-byte ``signing_key`` everything sent is signed (stream ``link_id``, timestamps
     from the wall clock) and an incoming frame without a good signature is kept only when
     ``allow_unsigned(msg_id)`` says so (by default never). Counters: ``datagrams`` read,
     ``bad_data`` (datagrams pymavlink chokes on and each BAD_DATA piece), ``send_errors``.
 
-    ``mavlink_codec.send(self.mav, msg)`` (pymavlink's ``self.mav.send(msg)``, faster) packs a
-    message (sequence number and signature added) and hands the frame to :meth:`write`, the
-    user's send policy.
+    ``self.mav.send(msg)`` packs a message (sequence number and signature added) and hands the
+    frame to :meth:`write`, the user's send policy.
     """
 
     def __init__(
@@ -169,35 +168,8 @@ class MavlinkEndpoint:
         pymavlink parses a byte stream: a frame cut short at the end of one datagram would stay in
         its buffer and swallow the first frames of the next datagram, so one hostile or truncated
         datagram could make the vehicle (or the ground client) lose the valid command after it.
-        Over UDP each datagram stands alone, so nothing is carried over.
-
-        A datagram of clean unsigned MAVLink 2 frames on a link without a key is parsed by
-        tetherkite.common.mavlink_codec (the same messages, a third of the cost); anything else
-        by pymavlink, which counts and checks it."""
-        msgs = parse_datagram(self.mav, data)
-        if msgs is not None:
-            return msgs
-        return self._parse_pymavlink(data)
-
-    def parse_frames(self, data: bytes, wanted) -> tuple[list[mavlink2.MAVLink_message], list]:
-        """(the good messages of one datagram whose ids are in ``wanted``, the frames of all its
-        good messages): what :meth:`parse` returns, filtered for a reader that looks at those
-        ids only (all when None), and the bytes each good message's ``get_msgbuf()`` holds, for a
-        log. Counted
-        exactly as :meth:`parse` counts (the messages not wanted are never built on the fast
-        path: tetherkite.common.mavlink_codec.parse_datagram)."""
-        frames: list = []
-        msgs = parse_datagram(self.mav, data, wanted, frames)
-        if msgs is not None:
-            return msgs, frames
-        good = self._parse_pymavlink(data)
-        frames = [m.get_msgbuf() for m in good]
-        if wanted is not None:
-            good = [m for m in good if m.get_msgId() in wanted]
-        return good, frames
-
-    def _parse_pymavlink(self, data: bytes) -> list[mavlink2.MAVLink_message]:
-        """:meth:`parse` by pymavlink, from a clean parser state, bad data counted."""
+        Over UDP each datagram stands alone: pymavlink's parser starts from a clean state on
+        each one, and nothing is carried over."""
         _reset_parser(self.mav)
         try:
             msgs = self.mav.parse_buffer(data) or []
@@ -209,6 +181,16 @@ class MavlinkEndpoint:
         good = [m for m in msgs if m.get_type() != "BAD_DATA"]
         self.bad_data += len(msgs) - len(good)
         return good
+
+    def parse_frames(self, data: bytes, wanted) -> tuple[list[mavlink2.MAVLink_message], list]:
+        """(the good messages of one datagram whose ids are in ``wanted`` (all when None), the
+        frames of all its good messages): :meth:`parse` for a reader that looks at those ids
+        only and logs every good frame (what each message's ``get_msgbuf()`` holds)."""
+        good = self.parse(data)
+        frames = [m.get_msgbuf() for m in good]
+        if wanted is not None:
+            good = [m for m in good if m.get_msgId() in wanted]
+        return good, frames
 
     def write(self, frame: bytes) -> None:
         """Where ``self.mav.send`` puts each packed frame: the user's send policy."""

@@ -21,9 +21,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from tetherkite.common import mavlink_codec
 from tetherkite.common.endpoint import LOOPBACK, MavlinkEndpoint, parse_url
-from tetherkite.common.mavlink_codec import FieldMessage
 from tetherkite.common.transport import UDP
 
 _STAMP = struct.Struct(">Q").pack
@@ -136,12 +134,8 @@ class MavLink(MavlinkEndpoint):
                 out.extend(msgs)
 
     def send(self, msg) -> None:
-        """Pack ``msg`` (a pymavlink message, or a :class:`mavlink_codec.FieldMessage`: packed
-        from its fields, the same frame without the message object), log it, send it."""
-        if type(msg) is FieldMessage:
-            frame = mavlink_codec.pack_fields(self.mav, *msg)
-        else:
-            frame = mavlink_codec.pack(msg, self.mav)  # the bytes of msg.pack(self.mav)
+        """Pack the pymavlink message ``msg``, log it, send it."""
+        frame = msg.pack(self.mav)
         # each frame its own sequence number, as mav.send would give it: PX4 counts lost
         # frames by the gaps (a constant 0 would read as heavy loss)
         self.mav.seq = (self.mav.seq + 1) % 256

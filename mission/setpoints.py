@@ -14,7 +14,6 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import common as mavlink
 
 from tetherkite.common import frames
-from tetherkite.common.mavlink_codec import FieldMessage
 from tetherkite.common.setpoint_fields import local_ned_plane_target
 
 # POSITION_TARGET_TYPEMASK for a plane velocity: vx vy vz used; position, acceleration, yaw and
@@ -46,27 +45,22 @@ def attitude_target(
     attitude: tuple[float, float, float],
     thrust: float,
     yaw_rate: float | None = None,
-) -> FieldMessage:
+) -> mavlink.MAVLink_set_attitude_target_message:
     """SET_ATTITUDE_TARGET for the paper attitude (φ, θ, ψ) [rad], thrust 0..1, yaw rate [rad/s,
-    counter-clockwise about Z_W] or None, as its class and constructor arguments (the link packs
-    them without the message object; ``.message()`` builds it)."""
+    counter-clockwise about Z_W] or None."""
     q = frames.attitude_target_quaternion(*attitude).tolist()
     if yaw_rate is None:
         mask, body_yaw_rate = _ATTITUDE_MASK_NO_YAW_RATE, 0.0
     else:
         mask, body_yaw_rate = _ATTITUDE_MASK, frames.yaw_rate_ned_from_paper(float(yaw_rate))
     thrust = min(1.0, max(0.0, float(thrust)))
-    return FieldMessage(
-        (
-            _SET_ATTITUDE_TARGET,
-            (boot_ms, *target, mask, q, 0.0, 0.0, body_yaw_rate, thrust),
-        )
-    )
+    return _SET_ATTITUDE_TARGET(boot_ms, *target, mask, q, 0.0, 0.0, body_yaw_rate, thrust)
 
 
-def rover_velocity_target(boot_ms: int, target: tuple[int, int], velocity_w) -> FieldMessage:
-    """SET_POSITION_TARGET_LOCAL_NED asking the rover for a plane velocity given in W [m/s], as
-    its class and constructor arguments (see :func:`attitude_target`)."""
+def rover_velocity_target(
+    boot_ms: int, target: tuple[int, int], velocity_w
+) -> mavlink.MAVLink_set_position_target_local_ned_message:
+    """SET_POSITION_TARGET_LOCAL_NED asking the rover for a plane velocity given in W [m/s]."""
     north, east, _ = frames.enu_to_ned((velocity_w[0], velocity_w[1], 0.0)).tolist()
     fields = local_ned_plane_target(boot_ms, *target, VELOCITY_ONLY_MASK, vx=north, vy=east)
-    return FieldMessage((_SET_POSITION_TARGET_LOCAL_NED, fields))
+    return _SET_POSITION_TARGET_LOCAL_NED(*fields)

@@ -1,10 +1,5 @@
-"""The vehicles' telemetry fast path (issue 12) sends what the plain forms sent.
-
-Streams are packed straight from their builders' fields (no pymavlink message object), a physics
-step with nothing due on any link costs one compare, and the builders read the step's float
-tuples (StepView.vehicles) instead of the full snapshot. Each is checked here against the
-straightforward version: the stream table's rule step by step, pymavlink's frames of the message
-objects, and the numpy snapshot's values.
+"""The vehicles' telemetry: which streams each physics step sends on each link, and what the
+messages say about the simulator's state (the frames of docs/interfaces.md).
 """
 
 from __future__ import annotations
@@ -12,6 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tests.helpers.sim import naive_due
@@ -21,7 +17,6 @@ from tetherkite.autopilot.mavlink_drone import DroneMavlink
 from tetherkite.autopilot.params import AutopilotParams
 from tetherkite.autopilot.streams import link_mode, link_rates
 from tetherkite.common import frames
-from tetherkite.common.mavlink_codec import send_fields
 from tetherkite.common.transport import MemoryNetwork
 from tetherkite.harness.simulator import Simulator
 from tetherkite.sim.state import WorldState
@@ -95,21 +90,15 @@ def test_each_step_sends_the_stream_tables_messages_on_each_link_and_a_late_swit
             s.close()
 
 
-class _Frames:
-    def __init__(self):
-        self.frames: list[bytes] = []
-
-    def write(self, buf: bytes) -> None:
-        self.frames.append(bytes(buf))
-
-
 def _euler(quat_xyzw) -> tuple[float, float, float]:
     return frames.zyx_euler_from_rows(
         frames.rows_enu_flu_to_ned_frd(frames.quat_xyzw_rows(quat_xyzw))
     )
 
 
-def test_builders_read_the_steps_tuples_as_the_snapshot_holds_them_and_pack_as_objects():
+def test_telemetry_says_what_the_simulator_state_is():
+    """A drone in flight at a tick, the rover beside it: LOCAL_POSITION_NED, ATTITUDE and
+    GLOBAL_POSITION_INT of both, as the vehicles build them, against the simulator's state."""
     sc = load_scenario(scenario_path("paper-fuzzy"))
     net = MemoryNetwork()
     sinks = [net.open("127.0.0.1", p) for p in (14540, 14541)]
@@ -123,46 +112,30 @@ def test_builders_read_the_steps_tuples_as_the_snapshot_holds_them_and_pack_as_o
         for _ in range(25):
             sim.tick += 1
             sim.advance_tick()
-        sim.physics_step()  # off the tick: a step whose snapshot nobody has built
+        sim.physics_step()  # off the tick as well
+        full = sim.state
         d, r = sim.drone_mavlink, sim.rover_mavlink
-        fields = {
-            (m, n): m.builders[n]()
-            for m in (d, r)
-            for n in ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")
-        }
-        full = sim.state  # the numpy snapshot the builders read before
-        ms = d.time_boot_ms
-        dp = frames.enu_to_ned_floats(full.drone_pos.tolist())
-        dv = frames.enu_to_ned_floats(full.drone_vel.tolist())
-        rp = frames.enu_to_ned_floats(full.rover_pos.tolist())
-        rv = frames.enu_to_ned_floats(full.rover_vel.tolist())
-        assert dp[2] < -1.0 and any(dv)  # flying: the values are not trivial zeros
-        assert fields[d, "LOCAL_POSITION_NED"] == (ms, *dp, *dv)
-        assert fields[r, "LOCAL_POSITION_NED"] == (ms, *rp, *rv)
-        roll, pitch, yaw = _euler(full.rover_quat.tolist())
-        rot = frames.quat_xyzw_rows(full.rover_quat.tolist())
-        p, q, rr = frames.body_rate_flu_rows(rot, full.rover_omega.tolist())
-        assert fields[r, "ATTITUDE"] == (ms, roll, pitch, yaw, p, -q, -rr)
-        assert fields[d, "ATTITUDE"][1:4] == _euler(full.drone_quat.tolist())
-        for m, pos, vel, quat in ((d, dp, dv, full.drone_quat), (r, rp, rv, full.rover_quat)):
-            lat, lon, alt = m.origin.to_global_floats(*pos)
-            gpi = fields[m, "GLOBAL_POSITION_INT"]
-            assert gpi[1:4] == (int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1e3)))
-            assert gpi[5:] == (
-                *(int(round(c * 100.0)) for c in vel),
-                int(round(math.degrees(_euler(quat.tolist())[2] % (2 * math.pi)) * 100)) % 36000,
-            )
-        # every builder's fields pack to the frame of the message object build() makes
-        for m in (d, r):
-            for name in m.builders:
-                msg = m.build(name)
-                if msg is None:
-                    continue
-                ref, ours = (mavlink2.MAVLink(_Frames(), m.sysid, 1) for _ in range(2))
-                ref.send(msg)
-                send_fields(ours, m.classes[name], m.builders[name]())
-                assert ours.file.frames == ref.file.frames, name
-                assert msg.get_type() == name
+        f32 = {"rel": 1e-6, "abs": 1e-6}  # the messages' float32 fields
+        for m, pos, vel, quat, omega in (
+            (d, full.drone_pos, full.drone_vel, full.drone_quat, full.drone_omega),
+            (r, full.rover_pos, full.rover_vel, full.rover_quat, full.rover_omega),
+        ):
+            ned, ned_vel = frames.enu_to_ned(pos), frames.enu_to_ned(vel)
+            lp = m.build("LOCAL_POSITION_NED")
+            assert lp.time_boot_ms == m.time_boot_ms
+            assert (lp.x, lp.y, lp.z) == pytest.approx(tuple(ned), **f32)
+            assert (lp.vx, lp.vy, lp.vz) == pytest.approx(tuple(ned_vel), **f32)
+            att = m.build("ATTITUDE")
+            assert (att.roll, att.pitch, att.yaw) == pytest.approx(_euler(quat.tolist()), **f32)
+            rate_flu = frames.body_rate_flu_rows(frames.quat_xyzw_rows(quat.tolist()), omega)
+            frd = (rate_flu[0], -rate_flu[1], -rate_flu[2])
+            assert (att.rollspeed, att.pitchspeed, att.yawspeed) == pytest.approx(frd, **f32)
+            gpi = m.build("GLOBAL_POSITION_INT")
+            lat, lon, alt = m.origin.to_global(*ned)
+            assert gpi.lat == round(float(lat) * 1e7) and gpi.lon == round(float(lon) * 1e7)
+            assert gpi.alt == round(float(alt) * 1e3)
+            assert (gpi.vx, gpi.vy, gpi.vz) == tuple(round(c * 100.0) for c in ned_vel)
+        assert full.drone_pos[2] > 1.0 and np.any(full.drone_vel)  # flying: not trivial zeros
     finally:
         sim.close()
         for s in sinks:

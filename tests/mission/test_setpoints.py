@@ -55,26 +55,6 @@ def test_rover_gets_a_velocity_only_target_in_ned():
     assert {b for b in range(16) if m.type_mask >> b & 1} == ignored
 
 
-def test_setpoints_pack_from_fields_to_pymavlinks_own_frame():
-    # the link packs the fields without the message object: the same bytes as the message's own
-    # pack, with the link's sequence number, on a plain and on a signing link
-    sent = [
-        setpoints.attitude_target(1234, (1, 1), (0.01, 0.1, 0.3), 0.4, yaw_rate=0.2),
-        setpoints.attitude_target(7, (2, 1), (-0.2, 0.05, -3.0), 1.7),
-        setpoints.rover_velocity_target(40, (2, 1), (-0.7, 0.3)),
-    ]
-    for key in (None, bytes(range(32))):
-        ours = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-        theirs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-        for mav in (ours, theirs):
-            mav.seq = 41
-            if key is not None:
-                mav.signing.secret_key, mav.signing.sign_outgoing = key, True
-                mav.signing.timestamp = 1000
-        for sp in sent:
-            assert sp.pack(ours) == sp.message().pack(theirs)
-
-
 def test_non_finite_attitude_raises_as_before():
     with pytest.raises(ValueError, match="theta"):
         setpoints.attitude_target(0, (1, 1), (0.0, math.nan, 0.0), 0.5)

@@ -1,7 +1,7 @@
-"""tetherkite.common.mavlink_codec against pymavlink 2.4.50, its reference: the same frames, the
-same message objects, the same counters, for every message of the common dialect (which holds
-every message the simulator, the ground client, MAVSDK and MAVProxy exchange with us), and
-every datagram that is not clean MAVLink 2 left to pymavlink exactly as before."""
+"""MavlinkEndpoint.parse, datagram by datagram: every message of the common dialect (which holds
+every message the simulator, the ground client, MAVSDK and MAVProxy exchange with us) parses back
+to what was sent, as pymavlink 2.4.50's own parser over a continuous stream gives it; batches of
+frames, signed links and hostile datagrams (counted, never raised) alike."""
 
 from __future__ import annotations
 
@@ -15,7 +15,6 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tests.common.test_fuzz_frames import MESSAGE_CLASSES, bulk_inputs, crc_of, field_specs
-from tetherkite.common import mavlink_codec
 from tetherkite.common.endpoint import MavlinkEndpoint, batch_datagrams
 from tetherkite.common.signing import VerifyingMAVLink
 from tetherkite.common.transport import MemoryNetwork
@@ -121,8 +120,7 @@ def _same_object(a, b) -> bool:
 
 
 def _pymavlink_parse(mav, data: bytes) -> tuple[list, int]:
-    """What MavlinkEndpoint.parse did before the fast codec: a reset pymavlink parser over the
-    whole datagram, (good messages, bad-data count)."""
+    """pymavlink's parser, reset, over the whole datagram: (good messages, bad-data count)."""
 
     def reset():
         mav.buf, mav.buf_index = bytearray(), 0
@@ -153,145 +151,22 @@ def _counters(mav) -> tuple:
     )
 
 
-# -- encoding --------------------------------------------------------------------------------------
+class _Endpoint(MavlinkEndpoint):
+    def write(self, frame: bytes) -> None:
+        pass
 
 
-def test_our_messages_are_in_the_dialect_the_codec_is_built_from():
+def _endpoint(key: bytes | None = None) -> _Endpoint:
+    ep = _Endpoint("127.0.0.1", 0, 1, 1, signing_key=key, network=MemoryNetwork())
+    if key is not None:
+        ep.mav.signing.timestamp = 0
+    return ep
+
+
+def test_our_messages_are_in_the_dialect():
     names = {c.msgname for c in MESSAGE_CLASSES}
     assert set(OURS) <= names
     assert len(MESSAGE_CLASSES) == len(mavlink2.mavlink_map) > 200
-
-
-@pytest.mark.parametrize("cls", MESSAGE_CLASSES, ids=lambda c: c.msgname)
-def test_every_message_packs_to_pymavlinks_bytes_and_object_state(cls):
-    rng = random.Random(cls.id)
-    for i, profile in enumerate(PROFILES):
-        args = _args(rng, cls, profile)
-        ref, ours = cls(*args), cls(*args)
-        sysid, compid, seq = rng.randrange(256), rng.randrange(256), (cls.id + 37 * i) % 256
-        want = ref.pack(_mav(sysid, compid, seq))
-        got = mavlink_codec.pack(ours, _mav(sysid, compid, seq))
-        assert type(got) is bytes and got == want, (profile, args)
-        assert _same_object(ours, ref), profile
-    if cls.msgname in OURS:  # ... and the zeros profile really was truncated to one byte
-        zero = cls(*_args(rng, cls, "zeros"))
-        assert len(mavlink_codec.pack(zero, _mav())) == 13
-
-
-def test_send_writes_counts_and_moves_the_sequence_on_as_mav_send():
-    rng = np.random.default_rng(5)
-    pyrng = random.Random(5)
-    ref, ours = _mav(7, 9, 250), _mav(7, 9, 250)
-    for _ in range(300):  # past a sequence wrap
-        cls = MESSAGE_CLASSES[int(rng.integers(len(MESSAGE_CLASSES)))]
-        args = _args(pyrng, cls, "random")
-        ref.send(cls(*args))
-        mavlink_codec.send(ours, cls(*args))
-    assert ours.file.frames == ref.file.frames
-    assert (ours.seq, ours.total_packets_sent, ours.total_bytes_sent) == (
-        ref.seq,
-        ref.total_packets_sent,
-        ref.total_bytes_sent,
-    )
-
-
-def _signing_pair():
-    """Two links signing alike (key, link id 3, one timestamp): pymavlink's and ours."""
-    ref, ours = _mav(1, 1), _mav(1, 1)
-    for mav in (ref, ours):
-        s = mav.signing
-        s.secret_key, s.sign_outgoing, s.link_id, s.timestamp = bytes(range(32)), True, 3, 123456789
-    return ref, ours
-
-
-def test_a_signing_link_sends_pymavlinks_signed_frames():
-    ref, ours = _signing_pair()
-    for i in range(5):
-        msg = mavlink2.MAVLink_attitude_message(i, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
-        ref.send(msg)
-        mavlink_codec.send(ours, mavlink2.MAVLink_attitude_message(i, 0.1, 0.2, 0.3, 0, 0, 0))
-    assert ours.file.frames == ref.file.frames
-    assert all(f[2] & mavlink2.MAVLINK_IFLAG_SIGNED and len(f) > 13 + 12 for f in ours.file.frames)
-    assert ours.signing.timestamp == ref.signing.timestamp == 123456794
-
-
-def test_an_unpackable_value_raises_as_pymavlink_and_leaves_message_and_link_alone():
-    ref_mav, ours_mav = _mav(), _mav()
-    too_big = 1e39  # beyond float32
-    ref = mavlink2.MAVLink_attitude_message(1, too_big, 0, 0, 0, 0, 0)
-    ours = mavlink2.MAVLink_attitude_message(1, too_big, 0, 0, 0, 0, 0)
-    with pytest.raises(OverflowError):
-        ref_mav.send(ref)
-    with pytest.raises(OverflowError):
-        mavlink_codec.send(ours_mav, ours)
-    assert _same_object(ours, ref) and ours.get_msgbuf() == bytearray()
-    assert (ours_mav.seq, ours_mav.total_packets_sent, ours_mav.file.frames) == (0, 0, [])
-    short = mavlink2.MAVLink_attitude_quaternion_message(1, 1, 0, 0, 0, 0, 0, 0, [0.0])
-    with pytest.raises(IndexError):  # a short array fails as pymavlink's indexing fails
-        mavlink_codec.pack(short, ours_mav)
-
-
-@pytest.mark.parametrize("cls", MESSAGE_CLASSES, ids=lambda c: c.msgname)
-def test_send_fields_writes_mav_sends_frames_without_the_message_object(cls):
-    rng = random.Random(cls.id + 1)
-    ref, ours = _mav(3, 4, 254), _mav(3, 4, 254)
-    for profile in PROFILES * 2:  # past a sequence wrap; extension fields left out too
-        args = _args(rng, cls, profile)
-        ref.send(cls(*args))
-        mavlink_codec.send_fields(ours, cls, args)
-    assert ours.file.frames == ref.file.frames
-    assert all(type(f) is bytes for f in ours.file.frames)
-    assert (ours.seq, ours.total_packets_sent, ours.total_bytes_sent) == (
-        ref.seq,
-        ref.total_packets_sent,
-        ref.total_bytes_sent,
-    )
-
-
-def test_send_fields_on_a_signing_link_or_with_a_callback_sends_pymavlinks_frames():
-    ref, ours = _signing_pair()
-    for i in range(3):
-        fields = (i, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
-        ref.send(mavlink2.MAVLink_attitude_message(*fields))
-        mavlink_codec.send_fields(ours, mavlink2.MAVLink_attitude_message, fields)
-    assert ours.file.frames == ref.file.frames and ours.signing.timestamp == 123456792
-    seen = []
-    cb = _mav()
-    cb.set_send_callback(lambda m: seen.append(m))
-    mavlink_codec.send_fields(cb, mavlink2.MAVLink_heartbeat_message, (2, 12, 0, 0, 3, 3))
-    assert [m.get_type() for m in seen] == ["HEARTBEAT"] and len(cb.file.frames) == 1
-    assert seen[0].get_msgbuf() == cb.file.frames[0]
-
-
-def test_send_fields_raises_as_pymavlink_and_leaves_the_link_alone():
-    mav = _mav()
-    with pytest.raises(OverflowError):  # beyond float32
-        mavlink_codec.send_fields(mav, mavlink2.MAVLink_attitude_message, (1, 1e39, 0, 0, 0, 0, 0))
-    with pytest.raises(struct.error):  # beyond uint32
-        mavlink_codec.send_fields(mav, mavlink2.MAVLink_system_time_message, (0, 2**32))
-    with pytest.raises(IndexError):  # a short array fails as pymavlink's indexing fails
-        mavlink_codec.send_fields(
-            mav, mavlink2.MAVLink_attitude_quaternion_message, (1, 1, 0, 0, 0, 0, 0, 0, [0.0])
-        )
-    with pytest.raises(TypeError):  # a missing argument, as the constructor refuses it
-        mavlink_codec.send_fields(mav, mavlink2.MAVLink_attitude_message, (1, 0.0))
-    assert (mav.seq, mav.total_packets_sent, mav.total_bytes_sent, mav.file.frames) == (
-        0,
-        0,
-        0,
-        [],
-    )
-
-
-def test_a_message_class_of_someone_elses_goes_through_its_own_pack():
-    class Custom(mavlink2.MAVLink_heartbeat_message):
-        def pack(self, mav, force_mavlink1=False):
-            return b"custom"
-
-    assert mavlink_codec.pack(Custom(2, 12, 0, 0, 3, 3), _mav()) == b"custom"
-    mav = _mav()
-    mavlink_codec.send_fields(mav, Custom, (2, 12, 0, 0, 3, 3))
-    assert mav.file.frames == [b"custom"] and mav.seq == 1
 
 
 # -- decoding clean datagrams ----------------------------------------------------------------------
@@ -325,30 +200,47 @@ def _clean_frames(seed: int, n: int) -> list[bytes]:
     return out
 
 
-def test_clean_datagrams_decode_to_pymavlinks_messages():
+def test_batched_datagrams_give_what_one_continuous_stream_gives():
     frames = _clean_frames(21, 3000)
-    ref_mav, ours_mav = _mav(), _mav()
-    decoded = 0
     for limit in (1, 300, 1400):  # one frame a datagram, a few, as many as fit
-        for data in batch_datagrams(frames, limit):
-            want, bad = _pymavlink_parse(ref_mav, data)
-            got = mavlink_codec.parse_datagram(ours_mav, data)
-            assert bad == 0 and got is not None  # clean: the fast path took it
-            assert len(got) == len(want)
+        stream = _mav()
+        want = stream.parse_buffer(b"".join(frames))
+        assert len(want) == len(frames) and all(m.get_type() != "BAD_DATA" for m in want)
+        ep = _endpoint()
+        try:
+            got = [m for data in batch_datagrams(frames, limit) for m in ep.parse(data)]
+            assert ep.bad_data == 0 and len(got) == len(want)
             for g, w in zip(got, want, strict=True):
                 assert _same_object(g, w), w
                 assert g.get_signed() is False and g.get_link_id() is None
-                assert (g.get_type(), g.get_msgId(), g.get_seq(), g.get_crc()) == (
-                    w.get_type(),
-                    w.get_msgId(),
-                    w.get_seq(),
-                    w.get_crc(),
-                )
-                # decoded messages pack again (a relay) to pymavlink's bytes
-                assert mavlink_codec.pack(g, _mav(4, 5, 6)) == w.pack(_mav(4, 5, 6))
-            decoded += len(got)
-    assert decoded == 3 * len(frames)
-    assert _counters(ours_mav) == _counters(ref_mav)
+                # decoded messages pack again (a relay) to the bytes they came in
+                assert g.pack(_mav(4, 5, 6)) == w.pack(_mav(4, 5, 6))
+            assert _counters(ep.mav) == _counters(stream)
+        finally:
+            ep.close()
+
+
+@pytest.mark.parametrize("cls", MESSAGE_CLASSES, ids=lambda c: c.msgname)
+def test_every_message_we_send_parses_back_to_its_fields(cls):
+    rng = random.Random(cls.id)
+    ep = _endpoint()
+    try:
+        for profile in PROFILES:
+            msg = cls(*_args(rng, cls, profile))
+            sysid, seq = rng.randrange(256), rng.randrange(256)
+            sender = _mav(sysid, 1, seq)
+            sender.send(msg)
+            (frame,) = sender.file.frames
+            (got,) = ep.parse(frame)
+            want, _ = _pymavlink_parse(_mav(), frame)
+            assert _same_object(got, want[0]), profile
+            assert (got.get_srcSystem(), got.get_seq()) == (sysid, seq)
+            # the fields as sent (a char array right-stripped of NULs, as pymavlink gives it)
+            for name, value in msg.to_dict().items():
+                if name != "mavpackettype" and isinstance(value, int):
+                    assert getattr(got, name) == value, (profile, name)
+    finally:
+        ep.close()
 
 
 def test_nan_and_strings_decode_as_pymavlink_gives_them():
@@ -359,7 +251,11 @@ def test_nan_and_strings_decode_as_pymavlink_gives_them():
         mavlink2.MAVLink_statustext_message(6, b"\xffok\x00hidden").pack(mav),
         mavlink2.MAVLink_param_value_message(b"X" * 16, 0.5, 9, 1, 0).pack(mav),
     ]
-    got = mavlink_codec.parse_datagram(_mav(), b"".join(frames))
+    ep = _endpoint()
+    try:
+        got = ep.parse(b"".join(frames))
+    finally:
+        ep.close()
     want, _ = _pymavlink_parse(_mav(), b"".join(frames))
     assert all(_same_object(g, w) for g, w in zip(got, want, strict=True))
     assert math.isnan(got[0].param_value) and got[0].param_id == "MPC_THR_HOVER"
@@ -368,11 +264,6 @@ def test_nan_and_strings_decode_as_pymavlink_gives_them():
 
 
 # -- everything else stays pymavlink's -------------------------------------------------------------
-
-
-class _Endpoint(MavlinkEndpoint):
-    def write(self, frame: bytes) -> None:
-        pass
 
 
 def _hostile_datagrams() -> list[bytes]:
@@ -397,73 +288,35 @@ def _hostile_datagrams() -> list[bytes]:
 
 
 @pytest.mark.parametrize("key", [None, bytes(range(32))], ids=["unsigned", "signed-link"])
-def test_hostile_datagrams_give_the_same_messages_and_bad_data_counts_as_before(key):
-    ep = _Endpoint("127.0.0.1", 0, 1, 1, signing_key=key, network=MemoryNetwork())
+def test_hostile_datagrams_give_pymavlinks_messages_and_bad_data_counts(key):
+    ep = _endpoint(key)
     ref = VerifyingMAVLink(_Record(), srcSystem=1, srcComponent=1)
     ref.robust_parsing = True
     if key is not None:
-        ep.mav.signing.timestamp = 0
         s = ref.signing
         s.secret_key, s.link_id, s.sign_outgoing, s.timestamp = key, 0, True, 0
         s.allow_unsigned_callback = lambda _mav, _msg_id: False
-    bad = fast = 0
+    bad = 0
     try:
         for data in _hostile_datagrams():
-            fast += mavlink_codec.parse_datagram(_mav(), data) is not None
             want, want_bad = _pymavlink_parse(ref, data)
             got = ep.parse(data)
             bad += want_bad
             assert len(got) == len(want) and ep.bad_data == bad, data.hex()
             assert all(_same_object(g, w) for g, w in zip(got, want, strict=True)), data.hex()
         assert _counters(ep.mav) == _counters(ref)
-        assert bad > 1000 and 0 < fast  # both paths exercised: hostile bytes and clean mixes
+        assert bad > 1000
     finally:
         ep.close()
-
-
-def test_a_link_with_a_parser_callback_keeps_pymavlinks_parser():
-    seen = []
-    mav = _mav()
-    mav.set_callback(lambda m: seen.append(m.get_type()))
-    frame = mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(_mav())
-    assert mavlink_codec.parse_datagram(mav, frame) is None and seen == []
-    assert mavlink_codec.parse_datagram(_mav(), frame) is not None
 
 
 # -- a reader that looks at a few message ids --------------------------------------------------
 
 
-def test_wanted_ids_build_only_those_and_count_and_frame_every_message():
-    frames = _clean_frames(41, 1500)
-    rng = random.Random(42)
-    wanted = frozenset(c.id for c in MESSAGE_CLASSES if rng.random() < 0.3)
-    full_mav, lazy_mav = _mav(), _mav()
-    skipped = 0
-    for limit in (1, 300, 1400):
-        for data in batch_datagrams(frames, limit):
-            want = mavlink_codec.parse_datagram(full_mav, data)
-            got_frames: list = []
-            got = mavlink_codec.parse_datagram(lazy_mav, data, wanted, got_frames)
-            kept = [m for m in want if m.get_msgId() in wanted]
-            assert len(got) == len(kept)
-            assert all(_same_object(g, w) for g, w in zip(got, kept, strict=True))
-            # every frame, built or not, as its message's get_msgbuf() holds it
-            assert got_frames == [bytes(m.get_msgbuf()) for m in want]
-            assert all(type(f) is bytes for f in got_frames)
-            skipped += len(want) - len(kept)
-    assert skipped > 1000 and _counters(lazy_mav) == _counters(full_mav)
-
-
 @pytest.mark.parametrize("key", [None, bytes(range(32))], ids=["unsigned", "signed-link"])
 def test_parse_frames_of_hostile_datagrams_counts_as_parse_and_keeps_the_wanted(key):
-    def endpoint():
-        ep = _Endpoint("127.0.0.1", 0, 1, 1, signing_key=key, network=MemoryNetwork())
-        if key is not None:
-            ep.mav.signing.timestamp = 0
-        return ep
-
     wanted = frozenset({0, 30, 32, 253, 250})  # what a ground client reads, say
-    full, lazy = endpoint(), endpoint()
+    full, lazy = _endpoint(key), _endpoint(key)
     try:
         for data in _hostile_datagrams():
             want = full.parse(data)
