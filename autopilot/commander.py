@@ -161,9 +161,7 @@ class Commander:
             if not ok:
                 return Result.TEMPORARILY_REJECTED, f"Offboard rejected: {why}"
         changed = mode != self.mode
-        # the module's constant itself (a mode decoded from MAVLink is an equal copy): the
-        # per-physics-step checks then decide by identity, not by a dataclass __eq__
-        self.mode = self.modes[self.modes.index(mode)]
+        self.mode = self.modes[self.modes.index(mode)]  # this module's constant, not the copy
         self.failsafe = False
         return Result.ACCEPTED, f"Mode {mode.name}" if changed else ""
 
@@ -174,11 +172,7 @@ class Commander:
     def update(self, now: float) -> list[str]:
         """Time-driven transitions; returns event texts (for STATUSTEXT)."""
         events: list[str] = []
-        # identity first: the mode is the OFFBOARD constant itself almost always (a frozen
-        # dataclass's __eq__ costs ~0.4 us, twice per physics step)
-        mode = self.mode
-        offboard = mode is OFFBOARD or mode == OFFBOARD
-        if offboard and self.offboard.age(now) > self.params.COM_OF_LOSS_T:
+        if self.mode == OFFBOARD and self.offboard.age(now) > self.params.COM_OF_LOSS_T:
             self.failsafe = True
             action = self.params.failsafe if self.kind == "drone" else "hold"
             if action == "descend":

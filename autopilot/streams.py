@@ -26,8 +26,8 @@ LINK_MODES = (ONBOARD, NORMAL)
 #: onboard mode streams GPS_RAW_INT "unlimited": every new sample, hence this rate.
 GPS_SAMPLE_HZ = 8.0
 
-#: WINCH_STATUS [Hz] on every link (the rover's winch): PX4's mavlink module has no winch stream,
-#: this is the rate issue 15 asks for (ArduPilot streams it in an SRx_EXTRA group).
+#: WINCH_STATUS [Hz] on every link (the rover's winch): PX4's mavlink module has no winch stream;
+#: ArduPilot streams it in an SRx_EXTRA group.
 WINCH_STATUS_HZ = 10.0
 
 #: Default rates [Hz] per link mode, from mavlink_main.cpp's streams_mode_onboard and

@@ -9,7 +9,7 @@ The gain ρ is k_g^p, one per axis of W (the paper's §6.1: [0.4, 0.4]; wind cas
 the feed-forward ṗ_i^d is weighted per axis by k_g^d (§6.1: [1, 1], which is Eq. 20 as printed).
 Only the plane (X_W, Y_W) is driven. The ground client computes it at the control rate
 (``mission/path.py``), the rover's own paper law at every physics step
-(``autopilot/rover.py``): plain floats, no numpy per call.
+(``autopilot/rover.py``).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The constructor arguments of the plane SET_POSITION_TARGET_LOCAL_NED both ends build: the ground
-client's rover velocity (mission/setpoints.py) and the scripted ground station's position and
-velocity targets (autopilot/probe.py), in pymavlink's field order."""
+client's rover velocity (mission/setpoints.py) and the test probe's position and velocity targets
+(tests/helpers/probe.py), in pymavlink's field order."""
 
 from __future__ import annotations
 
