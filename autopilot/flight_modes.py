@@ -8,8 +8,7 @@ tasks (FlightTaskAuto) feed mc_pos_control: :class:`HoldTask`, :class:`TakeoffTa
 ``mc_pos_control/Takeoff/Takeoff.cpp``: no thrust until a setpoint asks to leave the ground).
 
 The tethered loops (ENU/paper frame) fly the offboard-loss failsafe and the airborne start's
-boot hold, as they did before PX4's position controller was flown (the packaged scenarios are
-pinned to them):
+boot hold (the packaged scenarios' expectations are set on them):
 
 - LAND and the default failsafe: level (phi = theta = 0), hold heading, and track a vertical
   speed of -land_speed with a PI loop on the collective (:class:`VerticalSpeedLoop`);

@@ -76,10 +76,6 @@ def batch_datagrams(frames: Iterable[bytes], limit: int = MAX_BATCH_DATAGRAM) ->
     """``frames`` joined in order into as few datagrams as fit under ``limit`` bytes (a frame
     longer than that goes alone). MAVLink over UDP may carry several frames in one datagram:
     every parser reads a byte stream."""
-    frames = frames if isinstance(frames, (list, tuple)) else list(frames)
-    data = b"".join(frames)
-    if len(data) <= limit:  # a tick's telemetry on one link: one datagram, one join
-        return [data] if data else []
     out: list[bytes] = []
     group: list[bytes] = []
     size = 0
