@@ -251,5 +251,9 @@ def test_signed_link_rejects_unsigned_and_wrongly_signed_commands(sim_rig):
     assert wrong.command(1, arm, 1, timeout=1.0) is None
     assert not sim.drone.commander.armed
     assert sum(lk.rejected_unsigned for lk in sim.drone_mavlink.links) >= 2
+    # the signed probe read nothing while the others waited: its socket's buffer (the kernel's
+    # default holds ~270 one-frame datagrams, under 2 s of telemetry) is full, and a datagram
+    # that meets a full buffer is dropped, the COMMAND_ACK too; so it is read empty first
+    signed.recv(0.2)
     ack = signed.command(1, arm, 1)
     assert ack is not None and ack.result == 0 and sim.drone.commander.armed
