@@ -17,18 +17,12 @@
    processes on the machine do not count; target a few microseconds, < 10 us), and of parsing a
    whole signed frame against an unsigned one.
 
-5. Codec: microseconds per frame of pymavlink 2.4.50 against tetherkite.common.mavlink_codec
-   (same bytes, same messages), ``mav.send`` and parsing a datagram as MavlinkEndpoint.parse
-   does, per message kind and for a six-frame datagram (best of 5 batches); --codec-only runs
-   just this table.
 
-    python bench/mavlink.py [--seconds S] [--sim-seconds S] [--no-closed-loop] [--codec-only]
+    python bench/mavlink.py [--seconds S] [--sim-seconds S] [--no-closed-loop]
 
 Last line: JSON {"p99_setpoint_latency_ms": ..., "lockstep_overhead_ratio": ...,
 "check_signature_us": ..., "parse_signed_us": ..., "parse_unsigned_us": ...,
-"send_us_pymavlink": ..., "send_us_ours": ..., "parse_us_pymavlink": ..., "parse_us_ours": ...,
-"parse_batch_us_pymavlink": ..., "parse_batch_us_ours": ...,
-"closed_loop_sim_cpu_s": ..., "closed_loop_wall_s": ...} (--codec-only: the codec keys).
+"closed_loop_sim_cpu_s": ..., "closed_loop_wall_s": ...}.
 """
 
 from __future__ import annotations
@@ -239,91 +233,6 @@ def signature_cost(n: int = 2000, batches: int = 5) -> dict:
     }
 
 
-def _codec_messages():
-    """What one lockstep tick carries, by kind: telemetry (float fields), a setpoint, a char
-    array (PARAM_VALUE), arrays and extensions (BATTERY_STATUS), and a zero-truncated one."""
-    from pymavlink.dialects.v20 import common as m
-
-    return [
-        ("ATTITUDE", lambda: m.MAVLink_attitude_message(1234, 0.1, -0.2, 1.3, 0.01, 0.02, 0.03)),
-        (
-            "LOCAL_POSITION_NED",
-            lambda: m.MAVLink_local_position_ned_message(1234, 1.0, -2.0, -3.5, 0.1, 0.2, 0.3),
-        ),
-        (
-            "SET_ATTITUDE_TARGET",
-            lambda: m.MAVLink_set_attitude_target_message(
-                1234, 1, 1, 7, [0.99, 0.01, 0.02, 0.1], 0.0, 0.0, 0.0, 0.38
-            ),
-        ),
-        ("PARAM_VALUE", lambda: m.MAVLink_param_value_message(b"MPC_THR_HOVER", 0.38, 9, 40, 3)),
-        (
-            "BATTERY_STATUS",
-            lambda: m.MAVLink_battery_status_message(
-                0, 1, 1, 2500, [16000] + [65535] * 9, -1, -1, -1, 80, 0, 1, [0] * 4, 0, 0
-            ),
-        ),
-        ("HEARTBEAT", lambda: m.MAVLink_heartbeat_message(2, 12, 0, 0, 0, 3)),
-    ]
-
-
-def _best_us(fn, n: int, repeat: int = 5) -> float:
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / n)
-    return best * 1e6
-
-
-def codec_cost(n: int = 20000) -> dict:
-    """Microseconds per frame, best of 5 batches of ``n``, pymavlink 2.4.50 against
-    tetherkite.common.mavlink_codec: ``mav.send`` (pack + write + sequence), and parsing a
-    one-frame datagram and a six-frame datagram (a tick's telemetry batch) as
-    MavlinkEndpoint.parse does (pymavlink: reset parser, ``parse_buffer``)."""
-    from pymavlink.dialects.v20 import common as mavlink2
-
-    from tetherkite.common import mavlink_codec
-
-    mav = mavlink2.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
-    mav.robust_parsing = True
-
-    def pymavlink_parse(data: bytes):
-        mav.buf, mav.buf_index = bytearray(), 0
-        mav.expected_length, mav.have_prefix_error = mavlink2.HEADER_LEN_V1 + 2, False
-        return mav.parse_buffer(data)
-
-    rows = []
-    for name, make in _codec_messages():
-        msg = make()
-        frame = msg.pack(mav)
-        if mavlink_codec.pack(make(), mav) != frame:
-            raise SystemExit(f"{name}: the codec's frame differs from pymavlink's")
-        rows.append(
-            (
-                name,
-                _best_us(lambda msg=msg: mav.send(msg), n),
-                _best_us(lambda msg=msg: mavlink_codec.send(mav, msg), n),
-                _best_us(lambda frame=frame: pymavlink_parse(frame), n),
-                _best_us(lambda frame=frame: mavlink_codec.parse_datagram(mav, frame), n),
-            )
-        )
-    batch = b"".join(make().pack(mav) for _, make in _codec_messages())
-    k = len(_codec_messages())
-    rows.append(
-        (
-            f"{k} frames, 1 datagram",
-            math.nan,
-            math.nan,
-            _best_us(lambda: pymavlink_parse(batch), n // k) / k,
-            _best_us(lambda: mavlink_codec.parse_datagram(mav, batch), n // k) / k,
-        )
-    )
-    mean = [float(np.nanmean([r[i] for r in rows[:-1]])) for i in range(1, 5)]
-    return {"rows": rows, "send_us": mean[:2], "parse_us": mean[2:], "batch": rows[-1][3:]}
-
-
 def closed_loop_cpu(scenario: str = "paper-fuzzy") -> dict:
     """CPU seconds of the lockstep simulator process over a whole scenario flown by the mission."""
     from tetherkite.app.run.command import free_udp_ports
@@ -361,29 +270,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--no-closed-loop", action="store_true", help="skip the paper-fuzzy closed-loop CPU run"
     )
-    ap.add_argument(
-        "--codec-only", action="store_true", help="only the pymavlink-vs-ours codec table"
-    )
     args = ap.parse_args(argv)
-    codec = codec_cost()
-    print(f"{'us per frame':<22} {'send pymavlink':>14} {'send ours':>10} "
-          f"{'parse pymavlink':>15} {'parse ours':>10}")  # fmt: skip
-    for name, *cols in codec["rows"]:
-        print(
-            f"{name:<22} "
-            + " ".join(f"{c:>{w}.2f}" for c, w in zip(cols, (14, 10, 15, 10), strict=True))
-        )
-    codec_result = {
-        "send_us_pymavlink": round(codec["send_us"][0], 2),
-        "send_us_ours": round(codec["send_us"][1], 2),
-        "parse_us_pymavlink": round(codec["parse_us"][0], 2),
-        "parse_us_ours": round(codec["parse_us"][1], 2),
-        "parse_batch_us_pymavlink": round(codec["batch"][0], 2),
-        "parse_batch_us_ours": round(codec["batch"][1], 2),
-    }
-    if args.codec_only:
-        print(json.dumps(codec_result))
-        return 0
     rt = realtime_latency(args.seconds)
     print(
         f"real time: {rt['used']}/{rt['setpoints']} setpoints used; delay p50 "
@@ -408,7 +295,6 @@ def main(argv=None) -> int:
         "check_signature_us": round(sig["check_s"] * 1e6, 2),
         "parse_signed_us": round(sig["parse_signed_s"] * 1e6, 1),
         "parse_unsigned_us": round(sig["parse_unsigned_s"] * 1e6, 1),
-        **codec_result,
     }
     if not args.no_closed_loop:
         cl = closed_loop_cpu()
