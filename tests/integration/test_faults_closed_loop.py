@@ -296,7 +296,7 @@ def test_restarted_mission_takes_control_again_without_restarting_the_sim(tmp_pa
     # offboard failsafe lands the drone, ~10 s of sim time (a fraction of a wall second)
     # later it is down. So the new client's process must be up within the timeout (4 s was
     # missed once on a loaded CI machine), and the sim must wait for it again as soon as it
-    # answers any tick (Simulator.waiting_for: before, a client one tick behind a sim that no
+    # answers any tick (Lockstep.waiting_for: before, a client one tick behind a sim that no
     # longer waited stayed behind, and the drone landed); the flight after it is judged as
     # before.
     scen = _lockstep_variant(tmp_path, "restarted", 30.0, 15.0)

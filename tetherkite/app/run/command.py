@@ -181,8 +181,7 @@ class _Bar:
             TextColumn("t = {task.completed:6.2f} / {task.total:g} s"),
             TextColumn("rtf {task.fields[rtf]}"),
             TimeElapsedColumn(),
-            # redrawn at each update (twice a wall second): no refresh thread, so that the run
-            # stays one thread and may fork its writer processes (tetherkite.common.writer_process)
+            # redrawn at each update (twice a wall second): no refresh thread beside the run
             auto_refresh=False,
         )
         self.task = self.progress.add_task("sim", total=duration, rtf="-")
