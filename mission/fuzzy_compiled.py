@@ -8,9 +8,15 @@ universes, the sampled MFs and the rules of Table 1) and evaluates them as sciki
 2. each input term's membership by linear interpolation of its sampled MF;
 3. each rule's firing (Table 1): min of its two memberships (AND = fmin), times its weight;
 4. each output term's cut: the max of its rules' firings (accumulation = fmax);
-5. the aggregated output set: the output universe with the points where each term's MF meets
-   its cut added (``_interp_universe_fast``), max over the terms of min(MF, cut);
-6. the crisp output: the centroid of that piecewise-linear set (exact trapezoids).
+5. the aggregated output set on the output universe: max over the terms of min(MF, cut);
+6. the crisp output: the centroid of that set, piecewise linear between the universe's samples
+   (exact trapezoids: area and moment are fixed weights of the samples, two dot products).
+
+Step 5 is where this differs from scikit-fuzzy, which first adds to the universe the points
+where each term's MF meets its cut (``_interp_universe_fast``). Leaving them out moves the
+output by well under 1 % of a universe step (0.25 % at most on the default 201-point
+universes: 4e-6 rad in pitch); the tests hold the output to scikit-fuzzy within 1 % of a step,
+and the rule firings and cuts, which are the same steps, within 1e-12.
 
 :meth:`CompiledFuzzy.evaluate_full` returns every step's numbers (the explanation reads the rule
 firings); :meth:`CompiledFuzzy.evaluate` only the output. The flight builds the tables with
@@ -21,6 +27,7 @@ scikit-fuzzy stays the reference the tests hold this evaluator to.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -49,14 +56,21 @@ class FuzzyResult:
     output: float  # crisp centroid
 
 
-def interp_rows(u: np.ndarray, rows: np.ndarray, x) -> np.ndarray:
-    """Each sampled MF of ``rows`` (over universe ``u``) at ``x``, a number or an array, by linear
-    interpolation between the two samples around it (``skfuzzy.interp_membership``'s
-    ``np.interp``) -> (n_rows, *x.shape)."""
-    j = np.searchsorted(u[1:-1], x, side="right")  # x in [u[j], u[j + 1]], end intervals extended
-    t = (x - u[j]) / (u[j + 1] - u[j])
-    left, right = rows[:, j], rows[:, j + 1]
-    return left + t * (right - left)
+class SampledSets:
+    """Fuzzy sets sampled on one universe ``u``: ``rows[k]`` is term k's MF at the points of u."""
+
+    def __init__(self, u: np.ndarray, rows: np.ndarray):
+        self.u = u.tolist()
+        self.columns = np.ascontiguousarray(rows.T)  # columns[i]: every term's MF at u[i]
+
+    def at(self, x: float) -> np.ndarray:
+        """Every term's membership of ``x`` (inside the universe), by linear interpolation
+        between the two samples around it (``skfuzzy.interp_membership``'s ``np.interp``)."""
+        u = self.u
+        j = min(bisect.bisect_right(u, x), len(u) - 1) - 1  # x in [u[j], u[j + 1]]
+        t = (x - u[j]) / (u[j + 1] - u[j])
+        left, right = self.columns[j], self.columns[j + 1]
+        return left + t * (right - left)
 
 
 class CompiledFuzzy:
@@ -83,9 +97,19 @@ class CompiledFuzzy:
         self.rule_out = np.array([r[2] for r in axis.rules])
         self.rule_weight = np.array([float(r[3]) for r in axis.rules])
         self.rule_labels = [r[4] for r in axis.rules]
-        # scikit-fuzzy leaves out the output terms no rule names (their cut is None)
-        self.used_out = np.array(sorted(set(self.rule_out.tolist())), dtype=int)
-        self.mfo_used = self.mfo[self.used_out]
+        self.sets1, self.sets2 = SampledSets(self.u1, self.mf1), SampledSets(self.u2, self.mf2)
+        self.sets_out = SampledSets(self.uo, self.mfo)
+        # rules_of[k, r] = 1 where rule r concludes output term k (a term no rule names: cut 0)
+        self.rules_of = np.zeros((len(self.out_terms), len(axis.rules)))
+        self.rules_of[self.rule_out, np.arange(len(axis.rules))] = 1.0
+        # the piecewise-linear set y over uo: area = area_w @ y, moment about 0 = moment_w @ y
+        # (each interval's trapezoid: dx (y0 + y1) / 2 and x0 dx (y0 + y1) / 2 + dx² (y0/6 + y1/3))
+        x0, dx = self.uo[:-1], np.diff(self.uo)
+        self.area_w, self.moment_w = np.zeros(self.uo.size), np.zeros(self.uo.size)
+        self.area_w[:-1] += dx / 2
+        self.area_w[1:] += dx / 2
+        self.moment_w[:-1] += x0 * dx / 2 + dx * dx / 6
+        self.moment_w[1:] += x0 * dx / 2 + dx * dx / 3
 
     def memberships(self, x1: float, x2: float) -> tuple[float, float, np.ndarray, np.ndarray]:
         """Steps 1-2: the clipped inputs (a, b) and each input term's membership of them."""
@@ -93,45 +117,25 @@ class CompiledFuzzy:
         b = min(max(float(x2), float(self.u2[0])), float(self.u2[-1]))
         if not (math.isfinite(a) and math.isfinite(b)):
             raise ValueError(f"{self.name}: inputs must be finite, got ({x1}, {x2})")
-        return a, b, interp_rows(self.u1, self.mf1, a), interp_rows(self.u2, self.mf2, b)
+        return a, b, self.sets1.at(a), self.sets2.at(b)
 
     def fire(self, mu1: np.ndarray, mu2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Steps 3-4: each rule's firing and each output term's cut."""
         firing = np.fmin(mu1[self.rule_in1], mu2[self.rule_in2]) * self.rule_weight
-        cuts = np.zeros(len(self.out_terms))
-        np.maximum.at(cuts, self.rule_out, firing)
+        cuts = (self.rules_of * firing).max(axis=1)  # firings are >= 0
         return firing, cuts
 
     def centroid(self, cuts: np.ndarray) -> float:
         """Steps 5-6: the centroid of the output terms cut at ``cuts`` and combined by max."""
-        mf = self.mfo_used  # (K, M)
-        cut = cuts[self.used_out][:, None]  # (K, 1)
-        # where each MF crosses its cut (scikit-fuzzy uses '>' for a zero cut, '>=' otherwise)
-        above = np.where(cut == 0.0, mf > cut, mf >= cut)
-        k, i = np.nonzero(above[:, 1:] != above[:, :-1])  # term k crosses in [uo[i], uo[i + 1]]
-        t = (cut[k, 0] - mf[k, i]) / (mf[k, i + 1] - mf[k, i])  # where along that interval
-        uo = self.uo
-        crossings = uo[i] + t * (uo[i + 1] - uo[i])
-        # the aggregated set on the universe upsampled with the crossings (every term's MF there
-        # interpolated); a point twice only adds a zero-width trapezoid
-        x = np.concatenate((uo, crossings))
-        at_crossings = mf[:, i] + t * (mf[:, i + 1] - mf[:, i])
-        y = np.concatenate((np.fmin(mf, cut).max(axis=0), np.fmin(at_crossings, cut).max(axis=0)))
-        order = np.argsort(x)
-        x, y = x[order], y[order]
-        # each trapezoid's area and moment about 0 (scikit-fuzzy's per-interval cases in one form)
-        x0, y0, y1 = x[:-1], y[:-1], y[1:]
-        dx = x[1:] - x0
-        area = 0.5 * dx * (y0 + y1)
-        moment = dx * dx * (y1 + 0.5 * y0) / 3.0 + x0 * area
-        total = float(area.sum())
-        if total <= 0.0:
+        aggregated = np.fmin(self.mfo, cuts[:, None]).max(axis=0)
+        area = float(self.area_w @ aggregated)
+        if area <= 0.0:
             raise ValueError(f"{self.name}: every output term has zero activation")
-        return float(moment.sum()) / total
+        return float(self.moment_w @ aggregated) / area
 
     def output_memberships(self, y: float) -> np.ndarray:
         """Each output term's membership of a crisp output ``y``."""
-        return interp_rows(self.uo, self.mfo, y)
+        return self.sets_out.at(min(max(y, self.uo[0]), self.uo[-1]))
 
     def evaluate_full(self, x1: float, x2: float) -> FuzzyResult:
         """One evaluation, keeping the memberships, rule firings and cuts (the explanation's)."""
