@@ -13,12 +13,17 @@ force-acceleration of spectral density q, measurement F + noise of std r. Sample
 times (the load cell runs at its own rate, 10-80 Hz for HX711-class boards), so each update
 predicts over the actual interval since the previous sample.
 
-Each sample is one step of the textbook filter (filterpy 2.0's ``KalmanFilter`` computes the
-same; the tests hold this one to it within 1e-12):
+Each axis is its own two-state filter (the three never couple: F, Q, H, R and P are per axis),
+and each sample is one step of the textbook filter on each (filterpy 2.0's ``KalmanFilter`` on the
+6-state block-diagonal system computes the same; the tests hold this one to it within 1e-12):
 
-    predict over dt:  x = F x,  P = F P F' + Q
-    update with z:    y = z - H x,  S = H P H' + R,  K = P H' S^-1,  x = x + K y,
-                      P = (I - K H) P (I - K H)' + K R K'  (Joseph form)
+    predict over dt:  x = F x,  P = F P F' + Q,  F = [[1, dt], [0, 1]]
+    update with z:    y = z - H x,  S = H P H' + R,  K = P H' / S,  x = x + K y,  P = (I - K H) P
+
+with H = [1, 0], so S and K are scalars and every step a few products of floats. P is kept by
+its three distinct entries (symmetric by construction) and K is the optimal gain, so the standard
+update P = (I - K H) P is the Joseph form's value (filterpy's) without its extra terms, which only
+guard a suboptimal gain or an asymmetric P.
 
 filterpy itself is not imported (it pulls in scipy.stats: a second of every process's start).
 """
@@ -31,24 +36,12 @@ import numpy as np
 
 from tetherkite.mission.control_config import ForceEstimatorConfig
 
-H = np.zeros((3, 6))
-H[[0, 1, 2], [0, 2, 4]] = 1.0  # the three forces are measured
-_I = np.eye(6)
 
-
-def q_continuous_white_noise(dt: float, spectral_density: float) -> np.ndarray:
-    """filterpy's ``Q_continuous_white_noise(dim=2, dt, spectral_density)``: the process noise
-    of [F, dF/dt] over dt."""
-    q = [[(dt**3) / 3.0, (dt**2) / 2.0], [(dt**2) / 2.0, dt]]
-    return np.array(q) * spectral_density
-
-
-def _per_axis(block) -> np.ndarray:
-    """The 6x6 block-diagonal matrix with the 2x2 ``block`` for each axis."""
-    out = np.zeros((6, 6))
-    for i in (0, 2, 4):
-        out[i : i + 2, i : i + 2] = block
-    return out
+def q_continuous_white_noise(dt: float, spectral_density: float) -> tuple[float, float, float]:
+    """filterpy's ``Q_continuous_white_noise(dim=2, dt, spectral_density)``, the process noise of
+    [F, dF/dt] over dt, as its entries (Q00, Q01, Q11)."""
+    q = spectral_density
+    return q * dt**3 / 3.0, q * dt**2 / 2.0, q * dt
 
 
 def drone_force_from_loadcell(loadcell_force) -> np.ndarray:
@@ -56,20 +49,42 @@ def drone_force_from_loadcell(loadcell_force) -> np.ndarray:
     return -np.asarray(loadcell_force, dtype=float)
 
 
-class ForceEstimator:
-    """Three independent constant-velocity Kalman filters, one per axis of W.
+class AxisFilter:
+    """One axis' constant-velocity filter: state x = [force, rate], covariance
+    P = [[p00, p01], [p01, p11]]."""
 
-    They run as one filter over the state ``x`` = [F_x, dF_x, F_y, dF_y, F_z, dF_z] (a column)
-    with block-diagonal F, Q, H, R and P: the same arithmetic as three separate per-axis filters
-    (the blocks never couple).
-    """
+    def __init__(self, force: float, p00: float, p11: float):
+        self.force, self.rate = force, 0.0
+        self.p00, self.p01, self.p11 = p00, 0.0, p11
+
+    def predict(self, dt: float, spectral_density: float) -> None:
+        """x = F x, P = F P F' + Q over dt seconds (constant force rate)."""
+        q00, q01, q11 = q_continuous_white_noise(dt, spectral_density)
+        p00, p01, p11 = self.p00, self.p01, self.p11
+        self.force += dt * self.rate
+        self.p00 = p00 + dt * (2.0 * p01 + dt * p11) + q00
+        self.p01 = p01 + dt * p11 + q01
+        self.p11 = p11 + q11
+
+    def correct(self, z: float, r2: float) -> None:
+        """The update with the measured force z, of noise variance r2."""
+        p00, p01 = self.p00, self.p01
+        s = p00 + r2
+        k0, k1 = p00 / s, p01 / s
+        y = z - self.force
+        self.force += k0 * y
+        self.rate += k1 * y
+        self.p00 = (1.0 - k0) * p00
+        self.p01 = (1.0 - k0) * p01
+        self.p11 -= k1 * p01
+
+
+class ForceEstimator:
+    """Three independent constant-velocity Kalman filters, one per axis of W (``axes``)."""
 
     def __init__(self, cfg: ForceEstimatorConfig | None = None):
         self.cfg = cfg or ForceEstimatorConfig()
-        r2 = self.cfg.measurement_noise**2
-        self.x = np.zeros((6, 1))
-        self.P = _per_axis(np.diag([r2, self.cfg.initial_rate_std**2]))
-        self.R = np.eye(3) * r2
+        self.axes: list[AxisFilter] = []
         self.t_last: float | None = None
         self.samples = 0
         self.rejected = 0
@@ -78,23 +93,6 @@ class ForceEstimator:
     def ready(self) -> bool:
         """True once at least one sample has been taken in."""
         return self.t_last is not None
-
-    def predict(self, dt: float) -> None:
-        """x = F x, P = F P F' + Q over dt seconds (constant force rate)."""
-        F = _per_axis(np.array([[1.0, dt], [0.0, 1.0]]))
-        Q = _per_axis(q_continuous_white_noise(dt, self.cfg.process_noise))
-        self.x = F @ self.x
-        self.P = F @ self.P @ F.T + Q
-
-    def correct(self, z: np.ndarray) -> None:
-        """The update with measurement ``z`` (F^m, a 3x1 column), P in the Joseph form."""
-        x, P, R = self.x, self.P, self.R
-        y = z - H @ x
-        S = H @ P @ H.T + R
-        K = P @ H.T @ np.linalg.inv(S)
-        self.x = x + K @ y
-        I_KH = _I - K @ H
-        self.P = I_KH @ P @ I_KH.T + K @ R @ K.T
 
     def update(self, t: float, loadcell_force) -> bool:
         """Take in one load-cell sample (force on the ROVER, W, newtons) taken at time t [s].
@@ -108,16 +106,19 @@ class ForceEstimator:
         if not (math.isfinite(t) and np.isfinite(z).all()):
             self.rejected += 1
             return False
+        cfg = self.cfg
+        r2 = cfg.measurement_noise**2
         if self.t_last is None:
-            self.x = np.array([[z[0]], [0.0], [z[1]], [0.0], [z[2]], [0.0]])
+            self.axes = [AxisFilter(f, r2, cfg.initial_rate_std**2) for f in z.tolist()]
         else:
             dt = t - self.t_last
             if dt < 0.0:
                 self.rejected += 1
                 return False
-            if dt > 0.0:
-                self.predict(dt)
-            self.correct(z.reshape(3, 1))
+            for axis, f in zip(self.axes, z.tolist(), strict=True):
+                if dt > 0.0:
+                    axis.predict(dt, cfg.process_noise)
+                axis.correct(f, r2)
         self.t_last = t
         self.samples += 1
         return True
@@ -129,7 +130,6 @@ class ForceEstimator:
         """
         if self.t_last is None:
             return np.zeros(3), np.zeros(3)
-        force, rate = self.x[0::2, 0], self.x[1::2, 0]
-        if t is not None and t > self.t_last:
-            force = force + rate * (t - self.t_last)
-        return force.copy(), rate.copy()
+        ahead = t - self.t_last if t is not None and t > self.t_last else 0.0
+        force = [a.force + a.rate * ahead for a in self.axes]
+        return np.array(force), np.array([a.rate for a in self.axes])

@@ -92,7 +92,8 @@ def _filterpy(cfg: ForceEstimatorConfig) -> KalmanFilter:
 
 def test_state_and_covariance_are_filterpys_sample_by_sample():
     """Irregular intervals, now and then a repeated time stamp (no predict) or one from the past
-    (refused): after every sample x and P within 1e-12 of filterpy's."""
+    (refused): after every sample each axis' x and P within 1e-12 of filterpy's 6-state
+    filter's block."""
     cfg = ForceEstimatorConfig()
     est, kf = ForceEstimator(cfg), _filterpy(cfg)
     rng = np.random.default_rng(7)
@@ -118,15 +119,21 @@ def test_state_and_covariance_are_filterpys_sample_by_sample():
             assert not took  # a sample from the past is refused by both
             continue
         assert took
-        np.testing.assert_allclose(est.x, kf.x, rtol=1e-12, atol=1e-12, err_msg=str(k))
-        np.testing.assert_allclose(est.P, kf.P, rtol=1e-12, atol=1e-12, err_msg=str(k))
+        for i, a in enumerate(est.axes):
+            block = slice(2 * i, 2 * i + 2)
+            x, p = [a.force, a.rate], [[a.p00, a.p01], [a.p01, a.p11]]
+            np.testing.assert_allclose(x, kf.x[block, 0], rtol=1e-12, atol=1e-12, err_msg=str(k))
+            np.testing.assert_allclose(p, kf.P[block, block], rtol=1e-12, atol=1e-12)
+        # the axes never couple: filterpy's P stays block-diagonal
+        assert np.array_equal(kf.P, kf.P * np.kron(np.eye(3), np.ones((2, 2))))
     assert est.rejected == 5 and est.samples == 595  # k = 7, 138, 269, 400, 531 refused
 
 
 def test_process_noise_is_filterpys():
     for dt in (1 / 80, 0.0125 + 1e-9, 0.1, 2.0):
+        q00, q01, q11 = q_continuous_white_noise(dt, 3.5)
         np.testing.assert_allclose(
-            q_continuous_white_noise(dt, 3.5),
+            [[q00, q01], [q01, q11]],
             Q_continuous_white_noise(dim=2, dt=dt, spectral_density=3.5),
             rtol=1e-12,
             atol=0.0,
