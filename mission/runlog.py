@@ -2,7 +2,8 @@
 (``explain.jsonl``).
 
 Columns and keys are fixed (docs/interfaces.md) so plots and users' scripts can rely on them:
-``log.csv`` through ``csv.DictWriter``, a missing value (None, NaN) an empty cell, a flag 0 or 1;
+``log.csv`` through ``csv.writer``, one list of cells per tick in the order of ``CSV_COLUMNS``, a
+missing value (None, NaN) an empty cell, a flag 0 or 1, a number as Python writes it;
 ``explain.jsonl`` one compact ``json.dumps`` line per tick, a non-finite number written as null.
 Both are ordinary buffered files, written by the client as each tick ends: a client that raises,
 is stopped or reaches ``faults.mission_stop_at`` closes them (``RunLog.close``, in the client's
@@ -15,7 +16,7 @@ import csv
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -73,32 +74,22 @@ CSV_COLUMNS: tuple[str, ...] = (
 )
 
 
-def _cell(value):
-    """A CSV cell: None and NaN empty, a flag 0 or 1, a number as Python writes it."""
-    if isinstance(value, np.generic):
-        value = value.item()  # numpy's scalars as Python's (np.float64's str is far slower)
-    if isinstance(value, bool):
-        return int(value)
-    if isinstance(value, float) and math.isnan(value):
-        return None
-    return value
-
-
 class CsvLog:
-    """``log.csv``: the header, then one row per control tick; unknown columns are an error."""
+    """``log.csv``: the header, then one row per control tick, its cells in column order."""
 
     def __init__(self, path: str | os.PathLike[str]):
         self._file = open(path, "w", newline="")  # noqa: SIM115 - closed in close()
-        self._writer = csv.DictWriter(self._file, fieldnames=CSV_COLUMNS, extrasaction="raise")
-        self._writer.writeheader()
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(CSV_COLUMNS)
         self.rows = 0
 
-    def write(self, row: Mapping[str, object]) -> None:
-        """One row; its keys must be ``CSV_COLUMNS``, missing ones are left empty."""
-        try:
-            self._writer.writerow({k: _cell(v) for k, v in row.items()})
-        except ValueError as err:  # DictWriter's "dict contains fields not in fieldnames"
-            raise ValueError(f"log.csv: unknown columns: {err}") from None
+    def write(self, row: Sequence[object]) -> None:
+        """One row: a value per column of ``CSV_COLUMNS``, Python's str, int, float or None (a
+        numpy scalar would be written as its repr, ``np.float64(...)``)."""
+        if len(row) != len(CSV_COLUMNS):
+            raise ValueError(f"log.csv: expected {len(CSV_COLUMNS)} cells, got {len(row)}")
+        # NaN, the one value unequal to itself, is missing: an empty cell as None is
+        self._writer.writerow([None if v != v else v for v in row])
         self.rows += 1
 
     def close(self) -> None:
@@ -141,10 +132,14 @@ class JsonlLog:
         self._file.close()
 
 
-def _xyz(prefix: str, v) -> dict[str, object]:
-    """Columns ``prefix``x, y, z of a 3-vector (None: empty)."""
-    x, y, z = (None, None, None) if v is None else v
-    return {f"{prefix}x": x, f"{prefix}y": y, f"{prefix}z": z}
+def _xyz(v) -> list:
+    """The three cells of a 3-vector (None: three empty ones)."""
+    return [None, None, None] if v is None else np.asarray(v, dtype=float).tolist()
+
+
+def _num(x) -> float | None:
+    """A cell of a number that may be missing (None)."""
+    return None if x is None else float(x)
 
 
 class RunLog:
@@ -164,48 +159,44 @@ class RunLog:
         ``out`` what the control step decided (tetherkite.mission.control_step.StepOutput)."""
         inputs, cmd, att = out.inputs, out.cmd, out.attitude
         lc = rover.last_sample
-        f = np.asarray(inputs.force, dtype=float)
-        tension = float(np.linalg.norm(f))
+        f = inputs.force.tolist()
+        tension = math.hypot(*f)
         angle = math.atan2(-f[2], math.hypot(f[0], f[1])) if tension > 0 else None
-        roll_pitch = inputs.drone_attitude if inputs.drone_attitude is not None else (None, None)
-        has_cmd = cmd is not None
-        point = out.point
-        row = {
-            "t": t,
-            "drone_mode": drone.mode,
-            "armed": drone.armed,
-            **_xyz("rover_", inputs.rover_pos),
-            **_xyz("rover_v", inputs.rover_vel),
-            "rover_yaw": out.rover_yaw,
-            **_xyz("drone_", inputs.drone_pos),
-            **_xyz("drone_v", inputs.drone_vel),
-            "drone_roll": roll_pitch[0],
-            "drone_pitch": roll_pitch[1],
-            "drone_yaw": inputs.drone_yaw,
-            **_xyz("loadcell_", ned_to_enu(lc.force_xyz) if lc is not None else None),
-            **_xyz("fm_", f),
-            **_xyz("fm_rate_", inputs.force_rate),
-            "tension": tension,
-            "tether_angle": angle,
-            "in1_pitch": cmd.in1_pitch if has_cmd else None,
-            "in2_pitch": cmd.in2_pitch if has_cmd else None,
-            "in1_yaw": cmd.in1_yaw if has_cmd else None,
-            "in2_yaw": cmd.in2_yaw if has_cmd else None,
-            "theta_f": cmd.theta_f if has_cmd else None,
-            "psi_f": cmd.psi_f if has_cmd else None,
-            "yaw_rate_d": out.yaw_rate,
-            "roll_d": att[0],
-            "pitch_d": att[1],
-            "yaw_d": att[2],
-            "thrust": out.thrust,
-            **_xyz("wind_est_", cmd.wind_estimate if has_cmd else None),
-            "rover_goal_x": point.pos[0] if point is not None else None,
-            "rover_goal_y": point.pos[1] if point is not None else None,
-            "rover_cmd_vx": out.ref_vel[0],
-            "rover_cmd_vy": out.ref_vel[1],
-        }
+        att_now = inputs.drone_attitude
+        roll_pitch = [None, None] if att_now is None else np.asarray(att_now[:2], float).tolist()
+        if cmd is None:
+            decision, wind = [None] * 6, None
+        else:
+            decision = [cmd.in1_pitch, cmd.in2_pitch, cmd.in1_yaw, cmd.in2_yaw]
+            decision = [float(v) for v in (*decision, cmd.theta_f, cmd.psi_f)]
+            wind = cmd.wind_estimate
+        goal = [None, None] if out.point is None else out.point.pos[:2]
+        row = [  # the order of CSV_COLUMNS
+            t,
+            drone.mode,
+            int(drone.armed),
+            *_xyz(inputs.rover_pos),
+            *_xyz(inputs.rover_vel),
+            _num(out.rover_yaw),
+            *_xyz(inputs.drone_pos),
+            *_xyz(inputs.drone_vel),
+            *roll_pitch,
+            _num(inputs.drone_yaw),
+            *_xyz(ned_to_enu(lc.force_xyz) if lc is not None else None),
+            *f,
+            *_xyz(inputs.force_rate),
+            tension,
+            angle,
+            *decision,
+            _num(out.yaw_rate),
+            *(float(a) for a in att),
+            float(out.thrust),
+            *_xyz(wind),
+            *(_num(g) for g in goal),
+            *np.asarray(out.ref_vel, dtype=float).tolist(),
+        ]
         self.csv.write(row)
-        expl = cmd.explanation if has_cmd and cmd.explanation else {}
+        expl = cmd.explanation if cmd is not None and cmd.explanation else {}
         self.explain.write({"t": t, "pitch": expl.get("pitch"), "yaw": expl.get("yaw")})
 
     def close(self) -> None:

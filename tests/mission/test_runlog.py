@@ -88,10 +88,8 @@ def test_log_csv_has_the_documented_columns_and_empty_cells_for_missing_values(t
 
 def test_cells_round_trip_and_odd_values(tmp_path):
     log = runlog.CsvLog(tmp_path / "log.csv")
-    values = {"t": 0.1, "drone_mode": "A,B", "armed": np.True_, "rover_x": np.float64(1 / 3)}
-    values |= {"rover_y": math.nan, "rover_z": None, "rover_vx": -0.0, "rover_vy": 1e-300}
-    values |= {"rover_vz": math.inf, "rover_yaw": np.float32(0.5), "drone_x": 7}
-    log.write(values)
+    values = [0.1, "A,B", 1, 1 / 3, math.nan, None, -0.0, 1e-300, math.inf, 0.5, 7]
+    log.write(values + [None] * (len(runlog.CSV_COLUMNS) - len(values)))
     log.close()
     (row,) = _rows(tmp_path / "log.csv")
     assert row["drone_mode"] == "A,B" and row["armed"] == "1"
@@ -101,10 +99,10 @@ def test_cells_round_trip_and_odd_values(tmp_path):
     assert row["rover_vz"] == "inf" and row["rover_yaw"] == "0.5" and row["drone_x"] == "7"
 
 
-def test_unknown_columns_are_refused(tmp_path):
+def test_a_row_of_the_wrong_length_is_refused(tmp_path):
     log = runlog.CsvLog(tmp_path / "log.csv")
-    with pytest.raises(ValueError, match="unknown columns"):
-        log.write({"t": 1.0, "bogus": 2.0})
+    with pytest.raises(ValueError, match="cells"):
+        log.write([1.0, 2.0])
     log.close()
 
 
