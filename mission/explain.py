@@ -90,19 +90,20 @@ def explain(compiled: CompiledFuzzy, result: FuzzyResult, raw_inputs=None, top: 
     ``raw_inputs``: the inputs before clipping (the clipped ones if None)."""
     x = result.inputs if raw_inputs is None else raw_inputs
     terms1, terms2, out_terms = compiled.terms1, compiled.terms2, compiled.out_terms
-    firing = result.firing.tolist()
+    mu1, mu2, firing = result.mu1.tolist(), result.mu2.tolist(), result.firing.tolist()
     # Table 1's layout: row = input 2 term, column = input 1 term, cell = that rule's firing
     activation = np.zeros((len(terms2), len(terms1)))
     activation[compiled.rule_in2, compiled.rule_in1] = result.firing
-    strongest = np.argsort(-result.firing, kind="stable")[:top].tolist()
+    strongest = sorted(range(len(firing)), key=firing.__getitem__, reverse=True)[:top]  # stable
     # the dominant terms: the first of the largest memberships
-    k1, k2 = int(np.argmax(result.mu1)), int(np.argmax(result.mu2))
-    out_term = out_terms[int(np.argmax(compiled.output_memberships(result.output)))]
+    k1, k2 = mu1.index(max(mu1)), mu2.index(max(mu2))
+    at_output = compiled.output_memberships(result.output).tolist()
+    out_term = out_terms[at_output.index(max(at_output))]
     return {
         "inputs": [float(x[0]), float(x[1])],
         "memberships": {
-            "input1": dict(zip(terms1, result.mu1.tolist(), strict=True)),
-            "input2": dict(zip(terms2, result.mu2.tolist(), strict=True)),
+            "input1": dict(zip(terms1, mu1, strict=True)),
+            "input2": dict(zip(terms2, mu2, strict=True)),
         },
         "activation": activation.tolist(),
         "top_rules": [
@@ -115,14 +116,7 @@ def explain(compiled: CompiledFuzzy, result: FuzzyResult, raw_inputs=None, top: 
         "output_sets": dict(zip(out_terms, result.cuts.tolist(), strict=True)),
         "output_term": out_term,
         "output": float(result.output),
-        "sentence": sentence(
-            compiled.name,
-            terms1[k1],
-            float(result.mu1[k1]),
-            terms2[k2],
-            float(result.mu2[k2]),
-            out_term,
-        ),
+        "sentence": sentence(compiled.name, terms1[k1], mu1[k1], terms2[k2], mu2[k2], out_term),
     }
 
 
