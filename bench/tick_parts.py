@@ -51,7 +51,7 @@ def _count(cls, name: str, part: str) -> None:
 
 PARTS = [
     (world.World, "step", "physics: World.step (PyBullet, the tether's and rotors' Python)"),
-    (world.World, "view", "physics: World.view (the per-step read)"),
+    (world.World, "state", "physics: World.state (the per-step snapshot)"),
     (vehicle.MavlinkVehicle, "publish_due", "sim: telemetry building and packing"),
     (mavlink_rover.RoverMavlink, "publish_due", "sim: telemetry building and packing"),
     (simulator.Simulator, "physics_step", "sim: firmware (the rest of a physics step)"),
