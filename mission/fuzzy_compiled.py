@@ -61,6 +61,7 @@ class SampledSets:
 
     def __init__(self, u: np.ndarray, rows: np.ndarray):
         self.u = u.tolist()
+        self.lo, self.hi = self.u[0], self.u[-1]
         self.columns = np.ascontiguousarray(rows.T)  # columns[i]: every term's MF at u[i]
 
     def at(self, x: float) -> np.ndarray:
@@ -113,11 +114,11 @@ class CompiledFuzzy:
 
     def memberships(self, x1: float, x2: float) -> tuple[float, float, np.ndarray, np.ndarray]:
         """Steps 1-2: the clipped inputs (a, b) and each input term's membership of them."""
-        a = min(max(float(x1), float(self.u1[0])), float(self.u1[-1]))
-        b = min(max(float(x2), float(self.u2[0])), float(self.u2[-1]))
+        s1, s2 = self.sets1, self.sets2
+        a, b = min(max(float(x1), s1.lo), s1.hi), min(max(float(x2), s2.lo), s2.hi)
         if not (math.isfinite(a) and math.isfinite(b)):
             raise ValueError(f"{self.name}: inputs must be finite, got ({x1}, {x2})")
-        return a, b, self.sets1.at(a), self.sets2.at(b)
+        return a, b, s1.at(a), s2.at(b)
 
     def fire(self, mu1: np.ndarray, mu2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Steps 3-4: each rule's firing and each output term's cut."""
@@ -135,7 +136,8 @@ class CompiledFuzzy:
 
     def output_memberships(self, y: float) -> np.ndarray:
         """Each output term's membership of a crisp output ``y``."""
-        return self.sets_out.at(min(max(y, self.uo[0]), self.uo[-1]))
+        s = self.sets_out
+        return s.at(min(max(float(y), s.lo), s.hi))
 
     def evaluate_full(self, x1: float, x2: float) -> FuzzyResult:
         """One evaluation, keeping the memberships, rule firings and cuts (the explanation's)."""

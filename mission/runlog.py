@@ -88,7 +88,7 @@ class CsvLog:
         numpy scalar would be written as its repr, ``np.float64(...)``)."""
         if len(row) != len(CSV_COLUMNS):
             raise ValueError(f"log.csv: expected {len(CSV_COLUMNS)} cells, got {len(row)}")
-        # NaN, the one value unequal to itself, is missing: an empty cell as None is
+        # a NaN (the one value unequal to itself) is missing: an empty cell, as None is
         self._writer.writerow([None if v != v else v for v in row])
         self.rows += 1
 
