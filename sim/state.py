@@ -1,5 +1,6 @@
-"""The typed snapshot ``World.state()`` returns (frozen dataclass of numpy arrays, world frame
-ENU, SI units; quaternions x, y, z, w as pybullet)."""
+"""The typed snapshot ``World.state()`` returns (a frozen dataclass of plain floats and tuples as
+pybullet gives them, world frame ENU, SI units; quaternions x, y, z, w as pybullet). The truth
+recorder stacks the ticks' states into arrays; ``np.asarray`` one field for arithmetic."""
 
 from __future__ import annotations
 
@@ -7,11 +8,12 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
 
-import numpy as np
-
 from tetherkite.sim.loadcell import LoadCellSample
 
 __all__ = ["BodyState", "LoadCellSample", "WinchState", "WorldState"]
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
 
 #: ``WinchState.break_end``: where the tether parted
 BREAK_NONE, BREAK_ROVER_END, BREAK_DRONE_END = 0, 1, 2
@@ -43,32 +45,36 @@ class BodyState(NamedTuple):
     """A rigid body's base (world frame, plain floats): position [m], quaternion (x, y, z, w),
     velocity [m/s] and angular velocity [rad/s]."""
 
-    pos: tuple[float, float, float]
-    quat: tuple[float, float, float, float]
-    vel: tuple[float, float, float]
-    omega: tuple[float, float, float]
+    pos: Vec3
+    quat: Quat
+    vel: Vec3
+    omega: Vec3
 
 
 @dataclass(frozen=True)
 class WorldState:
     """The world after a physics step. The firmware reads the vehicles as ``rover`` and
-    ``drone`` (:class:`BodyState`), the truth recorder every field."""
+    ``drone`` (:class:`BodyState`), the truth recorder every field.
+
+    Plain data, not numpy: it is built at every physics step and mostly read at the ticks,
+    where the truth stacks a chunk of them into arrays (numpy fields: +6 % of a paper-fuzzy run's
+    CPU, measured)."""
 
     t: float
-    rover_pos: np.ndarray
-    rover_quat: np.ndarray
-    rover_vel: np.ndarray
-    rover_omega: np.ndarray
-    drone_pos: np.ndarray
-    drone_quat: np.ndarray
-    drone_vel: np.ndarray
-    drone_omega: np.ndarray
-    rotor_speeds: np.ndarray
-    tension_rover: np.ndarray  # force the tether exerts on the rover [N]
-    tension_drone: np.ndarray  # force the tether exerts on the drone [N]
-    tether_points: np.ndarray  # (N + 1, 3): rover anchor, link joints, drone attachment
-    tether_segment_tension: np.ndarray  # (N,) [N], positive = pulling
-    wind_force: np.ndarray  # wind force on the drone [N]
+    rover_pos: Vec3
+    rover_quat: Quat
+    rover_vel: Vec3
+    rover_omega: Vec3
+    drone_pos: Vec3
+    drone_quat: Quat
+    drone_vel: Vec3
+    drone_omega: Vec3
+    rotor_speeds: tuple[float, float, float, float]
+    tension_rover: Vec3  # force the tether exerts on the rover [N]
+    tension_drone: Vec3  # force the tether exerts on the drone [N]
+    tether_points: tuple[Vec3, ...]  # N + 1 points: rover anchor, link joints, drone attachment
+    tether_segment_tension: tuple[float, ...]  # N [N], positive = pulling
+    wind_force: Vec3  # wind force on the drone [N]
     loadcell: LoadCellSample | None  # the sample taken in this step, if any
     drone_contact_ground: bool
     #: the winch and the tether's integrity; None without a winch and a breaking_load
@@ -76,12 +82,8 @@ class WorldState:
 
     @cached_property
     def rover(self) -> BodyState:
-        return _body(self.rover_pos, self.rover_quat, self.rover_vel, self.rover_omega)
+        return BodyState(self.rover_pos, self.rover_quat, self.rover_vel, self.rover_omega)
 
     @cached_property
     def drone(self) -> BodyState:
-        return _body(self.drone_pos, self.drone_quat, self.drone_vel, self.drone_omega)
-
-
-def _body(*parts: np.ndarray) -> BodyState:
-    return BodyState(*(tuple(part.tolist()) for part in parts))
+        return BodyState(self.drone_pos, self.drone_quat, self.drone_vel, self.drone_omega)

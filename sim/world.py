@@ -179,6 +179,7 @@ class World:
         self.drone_attach_local = np.array([0.0, 0.0, dc["tether_attach_z"]])
         self._attach_local = (0.0, 0.0, float(dc["tether_attach_z"]))
 
+        self._read_bodies()
         anchor = np.array(self.rover_anchor()[0])
         # a winch (or a rated load) only when the scenario has one: the paper's tether otherwise
         self.winch: Winch | None = None
@@ -288,9 +289,14 @@ class World:
         v, w = p.getBaseVelocity(body, physicsClientId=self.cid)
         return BodyState(pos, q, v, w)
 
+    def _read_bodies(self) -> None:
+        """Read both vehicles' bases as they are now, once per step (after it): the next
+        step's forces and ``state()`` both use them."""
+        self._rover, self._drone = self._body(self.rover_id), self._body(self.drone_id)
+
     def rover_anchor(self) -> tuple[tuple, tuple]:
         """World position and velocity of the tether anchor on the rover (plain tuples)."""
-        return point_on_body(*self._body(self.rover_id), self._anchor_local)
+        return point_on_body(*self._rover, self._anchor_local)
 
     def _apply_rotors(self) -> None:
         """Eq. 10 on the body (LINK_FRAME: body coordinates). The thrusts f_i = k_f w_i^2 along
@@ -325,8 +331,9 @@ class World:
         )
 
     def resync(self) -> None:
-        """Forget the state of the last step. Call it after moving a body with pybullet
-        directly (a test rig's reset)."""
+        """Read the vehicles again and forget the state of the last step. Call it after moving
+        a body with pybullet directly (a test rig's reset)."""
+        self._read_bodies()
         self._state = None
 
     def step(self) -> None:
@@ -335,7 +342,7 @@ class World:
         self._apply_wheels()
         self._apply_rotors()
         drone = self.drone_id
-        rover, drone_body = self._body(self.rover_id), self._body(drone)
+        rover, drone_body = self._rover, self._drone
 
         air = None
         if self.wind.sources:
@@ -366,6 +373,7 @@ class World:
             winch.mark_broken(self.t)  # the state at the step's start pulled past the rating
         p.stepSimulation(physicsClientId=cid)
         self.step_count += 1
+        self._read_bodies()
         tether.after_step()
         self._sample = self.loadcell.update(self.step_count * self.dt, tether.f_element)
         self._state = None
@@ -379,31 +387,27 @@ class World:
     def state(self) -> WorldState:
         """The world after the last step (built once per step)."""
         if self._state is None:
-            rover, drone, tether = self._body(self.rover_id), self._body(self.drone_id), self.tether
+            rover, drone, tether = self._rover, self._drone, self.tether
             # the element (rest length 0, or the line paid out beyond the chain): drawn from
             # the anchor, unless the tether has parted there
             first = tether.joints[0] if tether.parted else self.rover_anchor()[0]
             contact = p.getContactPoints(self.drone_id, self.ground_id, physicsClientId=self.cid)
-
-            def vec(v) -> np.ndarray:
-                return np.array(v, dtype=float)
-
             self._state = WorldState(
                 t=self.t,
-                rover_pos=vec(rover.pos),
-                rover_quat=vec(rover.quat),
-                rover_vel=vec(rover.vel),
-                rover_omega=vec(rover.omega),
-                drone_pos=vec(drone.pos),
-                drone_quat=vec(drone.quat),
-                drone_vel=vec(drone.vel),
-                drone_omega=vec(drone.omega),
-                rotor_speeds=vec(self._rotor_w),
-                tension_rover=vec(tether.f_element),
-                tension_drone=vec(tether.f_drone),
-                tether_points=vec([first, *tether.joints[1:]]),
-                tether_segment_tension=vec(tether.seg_tension),
-                wind_force=vec(self.wind_force),
+                rover_pos=rover.pos,
+                rover_quat=rover.quat,
+                rover_vel=rover.vel,
+                rover_omega=rover.omega,
+                drone_pos=drone.pos,
+                drone_quat=drone.quat,
+                drone_vel=drone.vel,
+                drone_omega=drone.omega,
+                rotor_speeds=self._rotor_w,
+                tension_rover=tether.f_element,
+                tension_drone=tether.f_drone,
+                tether_points=(first, *tether.joints[1:]),
+                tether_segment_tension=tuple(tether.seg_tension),
+                wind_force=self.wind_force,
                 loadcell=self._sample,
                 drone_contact_ground=bool(contact),
                 winch=None if self.winch is None else self.winch.state(),

@@ -90,7 +90,7 @@ class FuzzRig:
         """After every burst: nobody armed, no rotor turning, the rover where it was."""
         s = self.sim.state
         assert not any(v.commander.armed for v in self.sim.vehicles), f"armed at {self.sent}"
-        assert np.all(s.rotor_speeds == 0.0), f"rotors turn after {self.sent} inputs"
+        assert s.rotor_speeds == (0.0, 0.0, 0.0, 0.0), f"rotors turn after {self.sent} inputs"
         assert np.linalg.norm(s.rover_pos[:2]) < 0.02, f"rover moved after {self.sent} inputs"
 
     def read(self) -> int:

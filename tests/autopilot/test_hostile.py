@@ -122,7 +122,7 @@ def test_garbage_and_bad_setpoints_are_contained(running_sim):  # noqa: F811
     sp = sim.drone.setpoint
     assert sp.thrust == pytest.approx(0.38) and np.allclose(sp.q, good_q, atol=1e-6)
     assert np.all(np.isfinite(sim.state.rotor_speeds))
-    assert np.all(sim.state.rotor_speeds <= sim.drone.physics.max_rotor_speed + 1e-9)
+    assert max(sim.state.rotor_speeds) <= sim.drone.physics.max_rotor_speed + 1e-9
 
     # valid traffic still served on both vehicles
     _empty(drone)

@@ -48,7 +48,7 @@ def _step_recording(sim, probes, seconds: float):
     for _ in range(int(round(seconds * 240))):
         sim.physics_step()
         s = sim.state
-        truth[int(round(s.t * 1000))] = (s.drone_pos.copy(), s.drone_vel.copy(), s.rover_pos.copy())
+        truth[int(round(s.t * 1000))] = (s.drone_pos, s.drone_vel, s.rover_pos)
         for i, p in enumerate(probes):
             got[i] += p.recv(0.0)
     for i, p in enumerate(probes):

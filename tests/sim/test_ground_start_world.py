@@ -35,12 +35,12 @@ def _rest(w: World, seconds: float, push=None) -> dict:
     """Step ``seconds`` with the rotors stopped; ``push`` (a world force [N] on the drone for
     the first 0.5 s) is the positive control of the drift measure."""
     s = w.state()
-    start, rover = s.drone_pos.copy(), s.rover_pos.copy()
+    start, rover = np.array(s.drone_pos), np.array(s.rover_pos)
     readings, finite, contact, speed = [], True, True, 0.0
     for i in range(round(seconds / w.dt)):
         if push is not None and i * w.dt < 0.5:
             p.applyExternalForce(
-                w.drone_id, -1, push, s.drone_pos.tolist(), p.WORLD_FRAME, physicsClientId=w.cid
+                w.drone_id, -1, push, list(s.drone_pos), p.WORLD_FRAME, physicsClientId=w.cid
             )
         w.step()
         s = w.state()
@@ -57,7 +57,7 @@ def _rest(w: World, seconds: float, push=None) -> dict:
         "finite": finite,
         "contact": contact,
         "speed_max": speed,
-        "rotors": s.rotor_speeds.copy(),
+        "rotors": np.array(s.rotor_speeds),
         "tilt": _tilt(s),
     }
 
@@ -77,7 +77,7 @@ def test_the_scenario_starts_the_drone_landed_on_a_slack_tether():
         st = w.state()
         assert st.drone_contact_ground  # resting on its collision box
         assert st.drone_pos[2] == pytest.approx(0.03, abs=1e-3)  # no drop, no sinking
-        span = float(np.linalg.norm(st.tether_points[-1] - st.tether_points[0]))
+        span = float(np.linalg.norm(np.subtract(st.tether_points[-1], st.tether_points[0])))
         assert 1.0 < span < 0.5 * s.world.tether.length  # folded: the tether is slack
         assert np.allclose(st.rotor_speeds, 0.0)
     finally:

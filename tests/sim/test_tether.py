@@ -120,7 +120,7 @@ def test_tension_at_both_ends_agree_when_taut_and_at_rest(segments):
     # the drone's end carries the chain's weight in addition to what the rover's end feels
     assert s.tension_rover[2] == np.float64(s.tension_rover[2])
     assert abs(-s.tension_drone[2] - s.tension_rover[2] - chain_weight) < 0.01
-    assert np.all(s.tether_segment_tension > 1.9)
+    assert np.all(np.asarray(s.tether_segment_tension) > 1.9)
     assert abs(np.linalg.norm(s.tension_rover) - K * 0.1) < 0.1
 
 

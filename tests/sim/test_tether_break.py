@@ -68,7 +68,7 @@ def test_tether_parts_above_its_rated_load_and_the_chain_falls(segments, winch):
     assert first.winch.break_end == BREAK_ROVER_END
     assert all(s.winch.break_t == first.winch.break_t for s in broken)
     assert math.isnan(last_whole.winch.break_t) and last_whole.winch.break_end == 0
-    assert all(np.all(s.tension_rover == 0.0) for s in broken)
+    assert all(s.tension_rover == (0.0, 0.0, 0.0) for s in broken)
     # the load cell: the pull before, only its noise after (the first sample may straddle)
     assert np.linalg.norm(cell_before[-1].force) > RATED - 1.0
     after = np.array([c.force for c in cell_after[1:]])
@@ -86,7 +86,7 @@ def test_tether_parts_above_its_rated_load_and_the_chain_falls(segments, winch):
     assert gap < 0.01, f"the pin at the drone opened by {gap:.3f} m"
     # from 10 m up to the ground (the drone may land on its side, the chain partly on it)
     assert s.drone_pos[2] < 0.3 and pts[:, 2].min() > -0.02 and pts[:, 2].max() < 0.6
-    assert np.all(s.tension_rover == 0.0)
+    assert s.tension_rover == (0.0, 0.0, 0.0)
     assert np.allclose(s.tether_points[0], pts[0])  # no line drawn to the rover any more
 
 

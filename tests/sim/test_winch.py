@@ -103,7 +103,7 @@ def test_reel_in_against_a_held_drone_is_capped_by_the_drum(segments):
     """The drone held fixed at 8 m while the motor reels in at 2 m/s: the tension climbs to
     T_hold = torque_limit / drum_radius = 20 N and no further (the drum slips), finite."""
     w, _ = _rig(8.0, 4.0, segments, max_speed=2.0, max_acceleration=10.0, torque_limit=1.0)
-    pos = w.state().drone_pos.copy()
+    pos = np.array(w.state().drone_pos)
     w.set_winch_rate(-2.0)
     tens = []
     for _ in range(round(4.0 / w.dt)):
@@ -148,7 +148,7 @@ def test_torque_limit_back_drives_the_drum():
     the motor commanded still, the tension rises to 10 N and stays there while the line
     pays out at 0.3 / (1 + T / EA) = 0.273 m/s (the stretch grows with l)."""
     w, _ = _rig(5.0, 4.0, torque_limit=0.5, drum_radius=0.05)
-    pos0 = w.state().drone_pos.copy()
+    pos0 = np.array(w.state().drone_pos)
     v = 0.3
     tens, speeds = [], []
     for k in range(round(5.0 / w.dt)):
@@ -168,7 +168,7 @@ def test_relaxed_drum_free_spools():
     runs out at the drone's speed; engaged again, the motor holds the length and the pull
     comes back."""
     w, _ = _rig(5.0, 4.0)
-    pos0 = w.state().drone_pos.copy()
+    pos0 = np.array(w.state().drone_pos)
     v = 0.3
     w.set_winch_relaxed(True)
     tens = []

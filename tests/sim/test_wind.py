@@ -21,7 +21,7 @@ def _wind_force_trace(events, seconds):
         move_drone(w, pos)  # held still: the drag model sees the air velocity alone
         w.step()
         ts.append((w.step_count - 1) * w.dt)  # the force acted from the step's start
-        fs.append(w.state().wind_force.copy())
+        fs.append(np.array(w.state().wind_force))
     w.close()
     return np.array(ts), np.array(fs)
 
