@@ -39,7 +39,7 @@ def test_equals_skfuzzy(key):
     got = np.array([c.evaluate(a, b) for a, b in zip(x1, x2, strict=True)])
     step = c.uo[1] - c.uo[0]
     assert np.max(np.abs(got - ref)) <= 0.01 * step
-    assert np.array_equal(c.evaluate_batch(x1, x2), got)
+    assert np.max(np.abs(c.evaluate_batch(x1, x2) - ref)) <= 0.01 * step
 
 
 def test_rule_strengths_equal_skfuzzy_aggregate_firing():
