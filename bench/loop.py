@@ -72,9 +72,12 @@ def first(*names):
             pass
     raise SystemExit(f"none of {names} in this checkout")
 
-first("tetherkite.harness.simulator", "tetherkite.autopilot.simulator")
+# the older layout's names first: this checkout's editable install would otherwise lend an older
+# checkout the modules it lacks (tetherkite.harness), mixing the two trees in one run
+first("tetherkite.autopilot.simulator", "tetherkite.harness.simulator")
 first("tetherkite.mission.offboard")
-run_in_process = first("tetherkite.app.run.inprocess", "tetherkite.app.inprocess").run_in_process
+run_in_process = first("tetherkite.app.inprocess", "tetherkite.app.run.inprocess").run_in_process
+print("tree", Path(run_in_process.__code__.co_filename).parents[2], file=sys.stderr)
 from tetherkite.app.scenario import load_scenario
 run_dir = Path(sys.argv[1])
 scenario = load_scenario(run_dir / "scenario.toml")
