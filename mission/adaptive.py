@@ -1,6 +1,6 @@
 """Adaptive wind-force estimation and the proportional controller (§3.2, §4, §5.2), and past it.
 
-Sign conventions (pinned by tests/test_adaptive.py):
+Sign conventions (pinned by tests/mission/test_adaptive.py):
 
 * The paper writes the tether force in the drone's dynamics as ``-T`` (Eq. 9, 15), so its T is
   the force the drone exerts on the tether, ``T = -F^m``, and T^d (Eq. 17, 21) is "the tension the

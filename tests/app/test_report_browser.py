@@ -2,7 +2,7 @@
 
 One real `tetherkite run smoke` (320x240 video) with COLUMNS=80 writes the run folder; Debian's
 headless Chromium (``/usr/bin/chromium`` through Selenium and ``chromedriver``, as
-tests/test_video_browser.py) opens its report from ``file://`` and must log no SEVERE entry (no
+tests/app/test_video_browser.py) opens its report from ``file://`` and must log no SEVERE entry (no
 script error, no missing file), decode and play the video, show the explanation of the instant
 the video is seeked to (checked against explain.jsonl itself) and list every criterion of
 summary.json. A copy of the folder without the video is rebuilt by `tetherkite report`, and its

@@ -2,7 +2,7 @@
 
 The simulator is driven in this process (`poll` + `physics_step`, no thread), so every datagram
 sent is known to have been read before the next burst and the vehicles' state can be checked
-directly. Inputs come from tests/test_fuzz_frames.py: a derandomised hypothesis campaign of
+directly. Inputs come from tests/common/test_fuzz_frames.py: a derandomised hypothesis campaign of
 structure-aware frames, then a seeded numpy bulk (80 % structure-aware, 20 % random bytes).
 
 Asserted: nothing escapes; the sim keeps stepping and sending heartbeats; without a valid order

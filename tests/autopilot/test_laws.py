@@ -1,5 +1,5 @@
 """The PD law (Eq. 30-32), the mixer (Eq. 8, 10), setpoint checks, commander rules, the rover's
-drive. The frames are tests/test_frames.py's, Eq. 20 tests/test_rover_law.py's."""
+drive. The frames are tests/common/test_frames.py's, Eq. 20 tests/common/test_rover_law.py's."""
 
 import math
 

@@ -3,8 +3,8 @@
 The last tests close the loop around a point-mass drone on a spring-damper tether to a fixed
 rover (Eq. 9 with the attitude tracked exactly): with Table 1 as printed and the heading-frame
 inputs of `tetherkite.mission.controllers`, the tension returns to T^eq and the nose turns away
-from the rover. That is the "negative feedback" README.md ("The control laws, frames and signs")
-promises a proof of; the full-physics proof over MAVLink is tests/test_closed_loop_fuzzy.py.
+from the rover. That is the negative feedback docs/control-laws.md promises; the full-physics
+proof over MAVLink is tests/integration/test_closed_loop_fuzzy.py.
 """
 
 import math
