@@ -128,12 +128,16 @@ def path(text: str) -> Path:
 
 
 def new_file(text: str) -> Path:
-    """A file to write at the end of a run: its folder must exist now, not after the run."""
+    """A file to write at the end of a run, in a folder that exists or can be made (its missing
+    folders are made when it is written): checked now, not after the run."""
     p = path(text)
     if p.is_dir():
         raise _fail("a file name, not a folder", text)
-    if not p.parent.is_dir():
-        raise _fail("a file in an existing folder", text)
+    ancestor = p.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise _fail("a file in a folder that exists or can be made", text)
     return p
 
 

@@ -48,6 +48,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _write_modules(path: Path) -> None:
     """Every module this process has loaded, one per line (written whole, then renamed)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
     tmp.write_text("".join(f"{name}\n" for name in sorted(sys.modules)), encoding="utf-8")
     tmp.replace(path)

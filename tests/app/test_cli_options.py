@@ -10,6 +10,7 @@ import importlib.metadata
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -19,6 +20,8 @@ from tetherkite.common import cli_options
 
 NAN, INF, NEG, HUGE, EMPTY, JUNK = "nan", "inf", "-1", "1e999", "", "garbage"
 NUMBERS = (NAN, INF, "-inf", HUGE, EMPTY, JUNK)
+# a folder that cannot be made: one of its ancestors is a file (this one)
+UNMAKEABLE = str(Path(__file__).resolve() / "sub")
 PROXY = ["--listen", "127.0.0.1:0", "--forward", "127.0.0.1:9"]
 
 
@@ -48,13 +51,13 @@ def _cases() -> list[tuple[str, list[str], str]]:
     for flag in ("--drone-ports", "--rover-ports"):
         add("sim", ["smoke"], flag, ("nan,0", "-1,0", "0,0", "70000,0", "1,70000", EMPTY, JUNK))
     add("sim", ["smoke"], "--bind", (EMPTY, "not a host", "a/b"))
-    add("sim", ["smoke"], "--truth-out", (EMPTY, "/nonexistent-folder/truth.npz", "/tmp"))
+    add("sim", ["smoke"], "--truth-out", (EMPTY, f"{UNMAKEABLE}/truth.npz", "/tmp"))
     add("sim", ["smoke"], "--signing-key", (EMPTY, JUNK, "g" * 64, "0" * 65))
     for flag in ("--drone", "--rover"):
         add("mission", [], flag, (EMPTY, JUNK, "udpin:127.0.0.1:99999", "udpin:h:nan", "tcp:h:1"))
     add("mission", [], "--log-dir", (EMPTY,))
     add("mission", [], "--signing-key", (EMPTY, JUNK))
-    add("mission", [], "--list-modules", (EMPTY, "/nonexistent-folder/modules.txt"))
+    add("mission", [], "--list-modules", (EMPTY, f"{UNMAKEABLE}/modules.txt"))
     for flag, other in (("--force", "--rate=0"), ("--rate", "--force=0")):
         add("explain", [other], flag, NUMBERS)
     add("explain", ["--force=0", "--rate=0"], "--axis", (EMPTY, "roll"))

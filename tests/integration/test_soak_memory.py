@@ -96,8 +96,8 @@ def test_rss_flat_for_a_minute_truth_off_and_streamed(tmp_path):
         samplers = [RssSampler(p.pid) for p in (grower, off[0], on[0])]
         for s in samplers:
             s.start()
-        for sim in (off[0], on[0]):
-            assert sim.wait(RUN_S + 40) == 0, (tmp_path / "off.out").read_text()
+        for sim, out in ((off[0], "off.out"), (on[0], "on.out")):
+            assert sim.wait(RUN_S + 40) == 0, (tmp_path / out).read_text()
         for s in samplers:
             s.join(5)
     finally:
