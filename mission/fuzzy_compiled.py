@@ -75,7 +75,7 @@ class SampledSets:
 
 
 class CompiledFuzzy:
-    """One axis' Mamdani system, equal to scikit-fuzzy's ``compute()`` within rounding."""
+    """One axis' Mamdani system: scikit-fuzzy's ``compute()`` but for step 5 (see above)."""
 
     def __init__(self, axis: AxisTables | FuzzyAxis):
         if not isinstance(axis, AxisTables):
