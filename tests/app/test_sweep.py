@@ -185,7 +185,9 @@ def test_sigint_then_resume_on_a_separate_dask_scheduler_and_two_workers(tmp_pat
 
     f = tmp_path / "two.toml"
     f.write_text(
-        'name = "two"\nbase = "smoke"\n[set]\nduration = 3.0\n'
+        # 12 s of sim time a point: the second is still flying when the Ctrl-C comes (at 3 s a
+        # fast machine finished it between the first row and the signal)
+        'name = "two"\nbase = "smoke"\n[set]\nduration = 12.0\n'
         '[axes]\n"tether.stiffness" = [18.0, 22.0]\n'
     )
     out = tmp_path / "sw"
